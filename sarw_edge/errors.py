@@ -1,0 +1,113 @@
+"""The one exception tree of sarw-edge.
+
+::
+
+    SarwError
+    ├── ProtocolError            anything wrong with a frame or a key
+    │   ├── DecodeError          bytes that are not a frame (msgpack, JSON, structure)
+    │   ├── ValidationError      a frame whose field has the wrong type, value or size
+    │   ├── VersionError         an unknown schema or major version
+    │   └── KeyExprError         a key expression that does not parse, or disagrees with its frame
+    ├── ConfigError              a device file or a parameter that is wrong
+    ├── BusError                 the transport failed (session, query timeout)
+    ├── GeometryError            degenerate geometry (coincident eyes, zero quaternion)
+    │   └── TransformError       frames not connected, time out of the buffer's range
+    ├── ModelError               a hologram model that cannot be loaded or is too large
+    ├── CoordinatorError         a request the coordinator cannot take
+    ├── GatewayError             a rosbridge message the gateway cannot take
+    └── PlanningError            no path, no reachable goal
+
+Every error names the field (or key, or file and line), what was expected and
+what came. Foreign exceptions are translated at the boundary with ``raise ...
+from err``.
+"""
+
+from __future__ import annotations
+
+
+class SarwError(Exception):
+    """Root of every error sarw-edge raises on purpose."""
+
+    #: short, stable name of the cause, used to count rejections per cause
+    cause: str = "error"
+
+    def __init__(self, message: str, *, field: str | None = None, cause: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+        if cause is not None:
+            self.cause = cause
+
+    @property
+    def message(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class ProtocolError(SarwError):
+    cause = "protocol"
+
+
+class DecodeError(ProtocolError):
+    cause = "decode"
+
+
+class ValidationError(ProtocolError):
+    cause = "validation"
+
+    def __init__(
+        self,
+        field: str,
+        expected: str,
+        actual: object,
+        *,
+        cause: str | None = None,
+    ) -> None:
+        shown = actual if isinstance(actual, str) else repr(actual)
+        if len(shown) > 120:
+            shown = shown[:117] + "..."
+        super().__init__(
+            f"field {field!r}: expected {expected}, got {shown}",
+            field=field,
+            cause=cause or f"invalid:{field}",
+        )
+        self.expected = expected
+        self.actual = actual
+
+
+class VersionError(ProtocolError):
+    cause = "version"
+
+
+class KeyExprError(ProtocolError):
+    cause = "key"
+
+
+class ConfigError(SarwError):
+    cause = "config"
+
+
+class BusError(SarwError):
+    cause = "bus"
+
+
+class GeometryError(SarwError):
+    cause = "geometry"
+
+
+class TransformError(GeometryError):
+    cause = "transform"
+
+
+class ModelError(SarwError):
+    cause = "model"
+
+
+class CoordinatorError(SarwError):
+    cause = "coordinator"
+
+
+class GatewayError(SarwError):
+    cause = "gateway"
+
+
+class PlanningError(SarwError):
+    cause = "planning"

@@ -1,0 +1,245 @@
+"""The node base class: typed handlers, a tick at its own rate, an injected
+clock and bus, health and presence for free.
+
+A node never knows which driver runs it (:mod:`sarw_edge.node.process` over
+Zenoh with a wall clock, or :mod:`sarw_edge.node.lockstep` on an in-memory bus
+with a simulated clock). Write a node like this::
+
+    @dataclass(frozen=True)
+    class EchoParams:
+        rate_hz: float = 10.0
+
+    class Echo(Node[EchoParams]):
+        KIND = "echo"
+        Params = EchoParams
+
+        def start(self) -> None:
+            self.tick_hz = self.params.rate_hz
+            self.subscribe(self.pattern("human.head"), HeadPose, self.on_head)
+
+        def on_head(self, key: str, frame: HeadPose) -> None: ...
+
+        def tick(self, now: float) -> None: ...
+
+and register it in :mod:`sarw_edge.nodes` under its ``KIND``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Generic, TypeVar
+
+import numpy as np
+
+from sarw_edge.bus.base import Bus, Handle, LivelinessHandler, QueryHandler, ReplyHandler
+from sarw_edge.errors import ProtocolError, SarwError
+from sarw_edge.node.clock import Clock
+from sarw_edge.node.health import Rejections
+from sarw_edge.node.params import NoParams
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import Frame, Header, NodeHealth, NodePresence
+
+P = TypeVar("P")
+F = TypeVar("F", bound=Frame)
+
+
+def new_incarnation() -> str:
+    """A fresh incarnation id: a restarted node is a new incarnation."""
+    return uuid.uuid4().hex[:12]
+
+
+@dataclass
+class NodeContext:
+    """Everything a node gets from its driver."""
+
+    workspace: str
+    device_id: str
+    node_id: str
+    kind: str
+    bus: Bus
+    clock: Clock
+    incarnation: str = field(default_factory=new_incarnation)
+    seed: int = 0
+    log: logging.Logger = field(default_factory=lambda: logging.getLogger("sarw_edge.node"))
+    health_hz: float = 1.0
+    #: ``True`` under the lockstep driver; nodes must not branch on it for
+    #: decisions, only for things like not spawning threads.
+    simulated: bool = False
+
+
+class Node(Generic[P]):
+    """Base of every node. Subclasses set ``KIND`` and ``Params`` and override
+    ``start``, ``tick`` and ``stop`` as needed."""
+
+    KIND: ClassVar[str] = ""
+    Params: ClassVar[type[Any]] = NoParams
+
+    def __init__(self, ctx: NodeContext, params: P) -> None:
+        self.ctx = ctx
+        self.params = params
+        self.bus = ctx.bus
+        self.clock = ctx.clock
+        self.log = ctx.log.getChild(ctx.node_id) if ctx.log.name == "sarw_edge.node" else ctx.log
+        self.rng = np.random.default_rng(ctx.seed)
+        #: ticks per second; 0 means no tick
+        self.tick_hz: float = 0.0
+        self.rejections = Rejections(self.log)
+        self.counters: dict[str, float] = {}
+        self._seq: dict[str, int] = {}
+        self._handles: list[Handle] = []
+        self._started_at = 0.0
+        self._token: Handle | None = None
+        self.state = "starting"
+        self.bus.reject = self._on_reject
+
+    # ------------------------------------------------------------------ identity
+
+    @property
+    def node_id(self) -> str:
+        return self.ctx.node_id
+
+    @property
+    def workspace(self) -> str:
+        return self.ctx.workspace
+
+    @property
+    def source(self) -> str:
+        """The ``header.source`` of frames this node sends."""
+        return f"{self.ctx.device_id}/{self.ctx.node_id}"
+
+    @property
+    def token_key(self) -> str:
+        return keys.key(
+            self.workspace, "live", device_id=self.ctx.device_id, node_id=self.node_id, incarnation=self.ctx.incarnation
+        )
+
+    # ------------------------------------------------------------------ helpers
+
+    def key(self, stream: str, **ids: str) -> str:
+        return keys.key(self.workspace, stream, **ids)
+
+    def pattern(self, stream: str, **ids: str) -> str:
+        return keys.pattern(self.workspace, stream, **ids)
+
+    def header(self, frame_id: str = "map", stamp: float | None = None, stream: str = "") -> Header:
+        """A header stamped now, with this node's source and the next sequence
+        number of ``stream`` (any name the node uses to count a stream)."""
+        n = self._seq.get(stream, 0) + 1
+        self._seq[stream] = n
+        return Header(stamp=self.clock.now() if stamp is None else stamp, frame_id=frame_id, source=self.source, seq=n)
+
+    def publish(self, key: str, frame: Frame) -> None:
+        self.bus.publish(key, frame)
+
+    def subscribe(self, keyexpr: str, expected: type[F] | None, handler: Callable[[str, F], None]) -> Handle:
+        h = self.bus.subscribe(keyexpr, self._guard(handler), expected)
+        self._handles.append(h)
+        return h
+
+    def queryable(self, keyexpr: str, handler: QueryHandler) -> Handle:
+        h = self.bus.declare_queryable(keyexpr, handler)
+        self._handles.append(h)
+        return h
+
+    def request(self, keyexpr: str, payload: Frame | None, on_reply: ReplyHandler, timeout: float = 2.0) -> None:
+        self.bus.request(keyexpr, payload, self._guard_reply(on_reply), timeout)
+
+    def watch(self, keyexpr: str, handler: LivelinessHandler, history: bool = True) -> Handle:
+        h = self.bus.watch_liveliness(keyexpr, handler, history)
+        self._handles.append(h)
+        return h
+
+    def count(self, name: str, n: float = 1.0) -> None:
+        self.counters[name] = self.counters.get(name, 0.0) + n
+
+    def _on_reject(self, key: str, err: ProtocolError) -> None:
+        self.rejections.record(key, err, self.clock.now())
+
+    def _guard(self, handler: Callable[[str, F], None]) -> Callable[[str, F], None]:
+        """A handler that raises a SarwError on bad input counts it and goes on."""
+
+        def run(key: str, frame: F) -> None:
+            try:
+                handler(key, frame)
+            except SarwError as err:
+                self.rejections.record(key, err, self.clock.now())
+
+        return run
+
+    def _guard_reply(self, handler: ReplyHandler) -> ReplyHandler:
+        def run(replies: list[tuple[str, Frame]]) -> None:
+            try:
+                handler(replies)
+            except SarwError as err:
+                self.rejections.record("reply", err, self.clock.now())
+
+        return run
+
+    # ------------------------------------------------------------------ lifecycle (drivers call these)
+
+    def open(self) -> None:
+        """Declare presence, then let the subclass start."""
+        self._started_at = self.clock.now()
+        self._token = self.bus.declare_token(self.token_key)
+        self.start()
+        self.state = "running"
+        self.publish(
+            self.key("presence", device_id=self.ctx.device_id, node_id=self.node_id),
+            NodePresence(
+                self.header(stream="presence"),
+                device_id=self.ctx.device_id,
+                node_id=self.node_id,
+                kind=self.KIND,
+                incarnation=self.ctx.incarnation,
+                pid=0 if self.ctx.simulated else os.getpid(),
+                host="" if self.ctx.simulated else os.uname().nodename,
+            ),
+        )
+
+    def close(self) -> None:
+        self.state = "stopping"
+        try:
+            self.stop()
+        finally:
+            for h in self._handles:
+                h.undeclare()
+            self._handles.clear()
+            if self._token is not None:
+                self._token.undeclare()
+                self._token = None
+
+    def publish_health(self) -> None:
+        now = self.clock.now()
+        self.publish(
+            self.key("health", device_id=self.ctx.device_id, node_id=self.node_id),
+            NodeHealth(
+                self.header(stream="health"),
+                device_id=self.ctx.device_id,
+                node_id=self.node_id,
+                kind=self.KIND,
+                incarnation=self.ctx.incarnation,
+                uptime_s=max(0.0, now - self._started_at),
+                state=self.state,
+                rejected=dict(self.rejections.counts),
+                counters={k: float(v) for k, v in {**self.counters, **self.health_counters()}.items()},
+            ),
+        )
+
+    # ------------------------------------------------------------------ to override
+
+    def start(self) -> None:
+        """Subscribe, declare queryables, set ``tick_hz``."""
+
+    def tick(self, now: float) -> None:
+        """Called at ``tick_hz``."""
+
+    def stop(self) -> None:
+        """Called once before the node's declarations go."""
+
+    def health_counters(self) -> dict[str, float]:
+        """Figures to add to the health frame."""
+        return {}

@@ -1,0 +1,172 @@
+"""The in-process lockstep driver: every node in one process, on an in-memory
+bus, under a simulated clock that advances only when every node has handled
+the current instant. Deterministic for a seed.
+
+Each instant: the clock is set to the earliest due tick; the nodes due tick in
+the order they were added; then every inbox is drained, round-robin in that
+order, until all are empty (messages sent during an instant are delivered in
+the same instant, as on a zero-latency network).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from sarw_edge.bus.memory import MemoryBus, MemoryNetwork
+from sarw_edge.errors import SarwError
+from sarw_edge.node.base import Node, NodeContext
+from sarw_edge.node.clock import SimClock
+from sarw_edge.node.params import parse_params
+
+N = TypeVar("N", bound=Node[Any])
+
+_EPS = 1e-9
+
+
+@dataclass
+class _Slot:
+    node: Node[Any]
+    bus: MemoryBus
+    next_tick: float
+    next_health: float
+
+
+class Lockstep:
+    """Drive nodes in lockstep. ``seed`` seeds every node (node ``i`` gets
+    ``seed * 1000 + i``)."""
+
+    def __init__(self, workspace: str = "sim", seed: int = 0, start: float = 0.0, health: bool = True) -> None:
+        self.workspace = workspace
+        self.seed = seed
+        self.clock = SimClock(start)
+        self.network = MemoryNetwork()
+        self.slots: list[_Slot] = []
+        self.health = health
+        self.log = logging.getLogger("sarw_edge.lockstep")
+        self._counter = 0
+
+    def add(
+        self,
+        cls: type[N],
+        node_id: str,
+        params: Any = None,
+        device_id: str = "sim",
+        incarnation: str | None = None,
+    ) -> N:
+        """Create, open and schedule a node. ``params`` is the node's Params
+        instance or a mapping parsed strictly into it."""
+        if params is None or isinstance(params, dict):
+            params = parse_params(cls.Params, params or {}, f"{node_id}.params")
+        bus = self.network.endpoint(self.workspace, node_id)
+        ctx = NodeContext(
+            workspace=self.workspace,
+            device_id=device_id,
+            node_id=node_id,
+            kind=cls.KIND,
+            bus=bus,
+            clock=self.clock,
+            seed=self.seed * 1000 + self._counter,
+            log=logging.getLogger(f"sarw_edge.{device_id}.{node_id}"),
+            simulated=True,
+        )
+        if incarnation is not None:
+            ctx.incarnation = incarnation
+        self._counter += 1
+        node = cls(ctx, params)
+        node.open()
+        now = self.clock.now()
+        self.slots.append(_Slot(node, bus, now, now + 1.0 / ctx.health_hz))
+        self.settle()
+        return node
+
+    def node(self, node_id: str) -> Node[Any]:
+        for s in self.slots:
+            if s.node.node_id == node_id:
+                return s.node
+        raise KeyError(node_id)
+
+    def kill(self, node_id: str) -> None:
+        """The node dies without closing (as SIGKILL): its declarations vanish."""
+        for s in list(self.slots):
+            if s.node.node_id == node_id:
+                self.network.drop(s.bus)
+                self.slots.remove(s)
+                self.settle()
+                return
+        raise KeyError(node_id)
+
+    def remove(self, node_id: str) -> None:
+        """Stop a node cleanly."""
+        for s in list(self.slots):
+            if s.node.node_id == node_id:
+                s.node.close()
+                s.bus.close()
+                self.slots.remove(s)
+                self.settle()
+                return
+        raise KeyError(node_id)
+
+    def settle(self, limit: int = 1_000_000) -> int:
+        """Drain every inbox until all are empty. Returns thunks run."""
+        total = 0
+        while True:
+            ran = 0
+            for s in list(self.slots):
+                ran += s.bus.inbox.drain(limit=10_000)
+            total += ran
+            if ran == 0:
+                return total
+            if total > limit:
+                raise SarwError(f"lockstep: more than {limit} messages in one instant (a message loop?)")
+
+    def _due(self) -> float:
+        t = math.inf
+        for s in self.slots:
+            if s.node.tick_hz > 0:
+                t = min(t, s.next_tick)
+            if self.health:
+                t = min(t, s.next_health)
+        return t
+
+    def step(self) -> float:
+        """Advance to the next instant and run it. Returns the new time."""
+        t = self._due()
+        if math.isinf(t):
+            self.settle()
+            return self.clock.now()
+        self.clock.set(max(t, self.clock.now()))
+        now = self.clock.now()
+        for s in list(self.slots):
+            if s.node.tick_hz > 0 and s.next_tick <= now + _EPS:
+                s.node.tick(now)
+                period = 1.0 / s.node.tick_hz
+                s.next_tick += period
+                if s.next_tick <= now + _EPS:  # a node that changed its rate
+                    s.next_tick = now + period
+            if self.health and s.next_health <= now + _EPS:
+                s.node.publish_health()
+                s.next_health = now + 1.0 / s.node.ctx.health_hz
+            self.settle()
+        return now
+
+    def run_until(self, t_end: float | None = None, until: Callable[[], bool] | None = None, max_steps: int = 10_000_000) -> float:
+        """Step until simulated time reaches ``t_end`` or ``until()`` holds."""
+        for _ in range(max_steps):
+            if until is not None and until():
+                break
+            if t_end is not None and self._due() > t_end + _EPS:
+                self.clock.set(max(t_end, self.clock.now()))
+                self.settle()
+                break
+            self.step()
+        return self.clock.now()
+
+    def close(self) -> None:
+        for s in list(self.slots):
+            s.node.close()
+            s.bus.close()
+        self.slots.clear()

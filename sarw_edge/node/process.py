@@ -1,0 +1,44 @@
+"""The process driver's loop: one node, a wall clock, any bus with an inbox.
+
+:func:`run_node` is transport-agnostic; :mod:`sarw_edge.runtime` opens the
+Zenoh bus and calls it in each node process.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from sarw_edge.node.base import Node
+
+
+def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05) -> None:
+    """Open ``node``, then serve its inbox and ticks until ``stop`` is set;
+    always close it. Ticks keep their phase: a slow tick is not followed by a
+    burst of catch-up ticks."""
+    clock = node.clock
+    node.open()
+    try:
+        now = clock.now()
+        next_tick = now
+        next_health = now
+        health_period = 1.0 / node.ctx.health_hz
+        while not stop.is_set():
+            now = clock.now()
+            if node.tick_hz > 0 and now >= next_tick:
+                node.tick(now)
+                period = 1.0 / node.tick_hz
+                next_tick += period
+                if next_tick < now:
+                    next_tick = now + period
+            if now >= next_health:
+                node.publish_health()
+                next_health = now + health_period
+            deadline = min(next_tick if node.tick_hz > 0 else now + max_wait, next_health, now + max_wait)
+            wait = max(0.0, deadline - clock.now())
+            node.bus.inbox.drain(timeout=wait if wait > 0 else 0.0)
+    finally:
+        node.close()
+        # let undeclarations leave before the session closes
+        time.sleep(0.01)

@@ -1,0 +1,502 @@
+"""Every frame type of the wire protocol.
+
+A frame is a frozen dataclass whose first field is its :class:`Header`. The
+class's ``SCHEMA`` and ``VERSION`` travel in the header on the wire; the field
+annotations are the schema the codec validates against (see
+``protocols/SPEC.md`` and ``protocols/schema.json``, generated from here).
+
+Conventions (DESIGN.md section 3): metres, seconds, right-handed x forward, z
+up; quaternions (x, y, z, w); a ``Pose`` in a frame's ``header.frame_id`` is
+``T_<frame_id>_<thing>``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, ClassVar, TypeVar
+
+from sarw_edge.protocol.types import (
+    IDENTITY_QUAT,
+    ZERO3,
+    F32xN3,
+    ImagePixels,
+    MeshFaces,
+    MeshVertices,
+    Quat,
+    RegionFloor,
+    RegionGrid,
+    U8xN3,
+    U16xN,
+    Vec3,
+    empty_colors,
+    empty_labels,
+)
+
+#: schema name -> frame class
+REGISTRY: dict[str, type[Frame]] = {}
+
+F = TypeVar("F", bound="Frame")
+
+
+@dataclass(frozen=True)
+class Header:
+    """Common to every frame: when, in which frame, from whom, which one."""
+
+    stamp: float = 0.0
+    frame_id: str = ""
+    source: str = ""
+    seq: int = 0
+
+
+class Frame:
+    """Base of every frame. Equality compares the encoded bytes."""
+
+    SCHEMA: ClassVar[str] = ""
+    VERSION: ClassVar[tuple[int, int]] = (1, 0)
+    header: Header
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        from sarw_edge.protocol.codec import encode
+
+        return encode(self) == encode(other)  # type: ignore[arg-type]
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def frame(schema: str, major: int = 1, minor: int = 0) -> Any:
+    """Class decorator: make a frame dataclass and register it under ``schema``."""
+
+    def wrap(cls: type[F]) -> type[F]:
+        cls = dataclass(frozen=True, eq=False)(cls)
+        cls.SCHEMA = schema
+        cls.VERSION = (major, minor)
+        if schema in REGISTRY:
+            raise RuntimeError(f"schema {schema!r} registered twice")
+        REGISTRY[schema] = cls
+        return cls
+
+    return wrap
+
+
+# --------------------------------------------------------------------------- values
+
+
+@dataclass(frozen=True)
+class Pose:
+    """``T_parent_child`` as position and unit quaternion (x, y, z, w)."""
+
+    position: Vec3 = ZERO3
+    orientation: Quat = IDENTITY_QUAT
+
+
+@dataclass(frozen=True)
+class Keypoint:
+    """A named body keypoint; ``position`` is metres in the camera frame, or
+    ``(u, v, 0)`` pixels when the detection's ``space`` is ``"pixel"``."""
+
+    name: str
+    position: Vec3
+    score: float = 1.0
+
+
+class KeypointSpace(str, Enum):
+    CAMERA = "camera"
+    PIXEL = "pixel"
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One anonymous person seen by a robot (no identity: alignment matches it)."""
+
+    keypoints: list[Keypoint]
+    space: KeypointSpace = KeypointSpace.CAMERA
+    track: int = -1
+
+
+@dataclass(frozen=True)
+class TransformStamped:
+    """``T_parent_child`` at ``stamp``."""
+
+    parent: str
+    child: str
+    stamp: float
+    translation: Vec3 = ZERO3
+    rotation: Quat = IDENTITY_QUAT
+
+
+@dataclass(frozen=True)
+class HologramState:
+    """One row of the coordinator's table. ``owner`` is empty when free."""
+
+    hologram_id: str
+    model_hash: str
+    pose: Pose
+    owner: str = ""
+    attached_to: str = ""
+    version: int = 0
+    removed: bool = False
+
+
+@dataclass(frozen=True)
+class VptObject:
+    """What one human sees of one hologram (angles in radians)."""
+
+    hologram_id: str
+    angle_center: float
+    angle_sphere: float
+    cost: float
+    visible_fraction: float
+    occluded: bool
+    in_fov: bool
+    distance: float
+
+
+class RegionCode(int, Enum):
+    """Voxel classes of the scene-level region map."""
+
+    UNKNOWN = 0
+    FOCUS = 1
+    TRANSITION = 2
+    BLOCKED = 3
+    OCCUPIED = 4
+
+
+class AgentKind(str, Enum):
+    HUMAN = "human"
+    ROBOT = "robot"
+    SYSTEM = "system"
+
+
+# --------------------------------------------------------------------------- humans
+
+
+@frame("head_pose")
+class HeadPose(Frame):
+    """A human's head: ``T_<frame_id>_head``. From a headset, ``frame_id`` is the
+    headset's own world (``holo/<human_id>``); after alignment it is ``map``."""
+
+    header: Header
+    human_id: str
+    pose: Pose
+    confidence: float = 1.0
+
+
+@frame("body_keypoints")
+class BodyKeypoints(Frame):
+    """A robot's anonymous person detections, in its camera frame (``frame_id``)."""
+
+    header: Header
+    robot_id: str
+    detections: list[Detection]
+
+
+@frame("alignment")
+class Alignment(Frame):
+    """``T_map_holo`` of one headset: yaw plus translation, with a confidence."""
+
+    header: Header
+    human_id: str
+    transform: Pose
+    confidence: float
+    time_offset: float = 0.0
+    sightings: int = 0
+
+
+@frame("spatial_mesh")
+class SpatialMesh(Frame):
+    """A headset's spatial-mapping mesh, in ``frame_id`` (its world or ``map``)."""
+
+    header: Header
+    human_id: str
+    vertices: MeshVertices
+    faces: MeshFaces
+    mesh_id: str = "spatial"
+
+
+# --------------------------------------------------------------------------- robots
+
+
+@frame("robot_pose")
+class RobotPose(Frame):
+    """``T_map_base_link`` as a localiser gives it, with its body twist."""
+
+    header: Header
+    robot_id: str
+    pose: Pose
+    linear: Vec3 = ZERO3
+    angular: Vec3 = ZERO3
+
+
+@frame("transforms")
+class Transforms(Frame):
+    """A batch of transforms for the transform buffer (like tf2_msgs/TFMessage)."""
+
+    header: Header
+    transforms: list[TransformStamped]
+    static: bool = False
+
+
+@frame("point_cloud")
+class PointCloud(Frame):
+    """Points in ``frame_id`` with optional colours and labels.
+
+    ``labels`` (when present) are 0 for real points and ``i`` for the hologram
+    ``label_ids[i - 1]``.
+    """
+
+    header: Header
+    robot_id: str
+    points: F32xN3
+    colors: U8xN3 = field(default_factory=empty_colors)
+    labels: U16xN = field(default_factory=empty_labels)
+    label_ids: list[str] = field(default_factory=list)
+
+
+@frame("image")
+class Image(Frame):
+    """A raw image (``rgb8``, ``bgr8``, ``mono8``, ``16UC1`` depth in mm, ``32FC1``
+    depth in m, ``labels16``); ``pixels`` is (h, w) or (h, w, c)."""
+
+    header: Header
+    robot_id: str
+    encoding: str
+    pixels: ImagePixels
+    label_ids: list[str] = field(default_factory=list)
+
+
+@frame("compressed_image")
+class CompressedImage(Frame):
+    """A JPEG or PNG image (``format`` ``"jpeg"`` or ``"png"``)."""
+
+    header: Header
+    source_id: str
+    format: str
+    data: bytes
+
+
+@frame("camera_info")
+class CameraInfo(Frame):
+    """Pinhole intrinsics and distortion (OpenCV's ``k1 k2 p1 p2 [k3]``)."""
+
+    header: Header
+    robot_id: str
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    distortion: list[float] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------- holograms
+
+
+@frame("model_ref")
+class ModelRef(Frame):
+    """Which model a hologram shows, by content hash, and its bounding sphere
+    (in the model's own frame)."""
+
+    header: Header
+    hologram_id: str
+    model_hash: str
+    name: str = ""
+    format: str = "glb"
+    size_bytes: int = 0
+    sphere_center: Vec3 = ZERO3
+    sphere_radius: float = 0.0
+
+
+@frame("model_blob")
+class ModelBlob(Frame):
+    """The bytes of a model, named by their hash (answer to a model query)."""
+
+    header: Header
+    model_hash: str
+    format: str
+    data: bytes
+
+
+@frame("hologram_states")
+class HologramStates(Frame):
+    """States of holograms in ``map``: one on a hologram's own key, many batched on
+    the workspace key, all of them when ``snapshot`` is set."""
+
+    header: Header
+    states: list[HologramState]
+    snapshot: bool = False
+
+
+@frame("hologram_move")
+class HologramMove(Frame):
+    """A move of a hologram by the agent that holds it (pose in ``map``)."""
+
+    header: Header
+    hologram_id: str
+    agent_id: str
+    pose: Pose
+
+
+@frame("hologram_spawn")
+class HologramSpawn(Frame):
+    header: Header
+    hologram_id: str
+    agent_id: str
+    model_hash: str
+    pose: Pose
+
+
+@frame("hologram_remove")
+class HologramRemove(Frame):
+    header: Header
+    hologram_id: str
+    agent_id: str
+
+
+# --------------------------------------------------------------------------- ownership
+
+
+@frame("ownership_claim")
+class OwnershipClaim(Frame):
+    """A request to hold a hologram. ``token`` is the claimant's liveliness key
+    (with its incarnation): the lease ends when the token goes."""
+
+    header: Header
+    hologram_id: str
+    agent_id: str
+    agent_kind: AgentKind
+    token: str
+    priority: int = 0
+
+
+@frame("ownership_grant")
+class OwnershipGrant(Frame):
+    header: Header
+    hologram_id: str
+    agent_id: str
+    version: int
+    token: str = ""
+
+
+@frame("ownership_release")
+class OwnershipRelease(Frame):
+    """The holder puts a hologram down (at ``pose`` when given, else where it is).
+    Published by the coordinator too, when a lease ends."""
+
+    header: Header
+    hologram_id: str
+    agent_id: str
+    pose: Pose | None = None
+    reason: str = ""
+
+
+@frame("ownership_refusal")
+class OwnershipRefusal(Frame):
+    header: Header
+    hologram_id: str
+    agent_id: str
+    owner: str
+    reason: str
+
+
+@frame("reply")
+class Reply(Frame):
+    """Generic answer to a request (spawn, remove, release)."""
+
+    header: Header
+    ok: bool
+    reason: str = ""
+    version: int = 0
+
+
+# --------------------------------------------------------------------------- vpt
+
+
+@frame("vpt_objects")
+class VptObjects(Frame):
+    """Object-level VPT of one human: eye and facing direction in ``map``."""
+
+    header: Header
+    human_id: str
+    eye: Vec3
+    facing: Vec3
+    objects: list[VptObject]
+    worker: str = ""
+
+
+@frame("vpt_regions")
+class VptRegions(Frame):
+    """Scene-level VPT of one human: a voxel grid of :class:`RegionCode` values
+    (``grid[i, j, k]`` is the voxel whose min corner is ``origin + resolution *
+    (i, j, k)``) and its projection on the floor (the most visible class of each
+    column: focus, then transition, then blocked)."""
+
+    header: Header
+    human_id: str
+    origin: Vec3
+    resolution: float
+    grid: RegionGrid
+    floor: RegionFloor
+    worker: str = ""
+
+
+# --------------------------------------------------------------------------- nodes
+
+
+@frame("node_presence")
+class NodePresence(Frame):
+    header: Header
+    device_id: str
+    node_id: str
+    kind: str
+    incarnation: str
+    pid: int = 0
+    host: str = ""
+
+
+@frame("node_health")
+class NodeHealth(Frame):
+    """Published by every node at a low rate. ``rejected`` counts dropped frames
+    per cause; ``counters`` holds the node's own figures."""
+
+    header: Header
+    device_id: str
+    node_id: str
+    kind: str
+    incarnation: str
+    uptime_s: float
+    state: str = "running"
+    rejected: dict[str, int] = field(default_factory=dict)
+    counters: dict[str, float] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- misc
+
+
+@frame("ros_message")
+class RosMessage(Frame):
+    """A rosbridge message with no mapping, carried between gateways.
+    ``msg_json`` is the message as JSON text."""
+
+    header: Header
+    topic: str
+    type: str
+    msg_json: str
+
+
+@frame("game_event")
+class GameEvent(Frame):
+    """Progress of the resource-collection game."""
+
+    header: Header
+    kind: str
+    hologram_id: str = ""
+    agent_id: str = ""
+    detail: str = ""
+    value: float = 0.0
+
+
+__all__ = [name for name in dir() if not name.startswith("_")]

@@ -1,0 +1,185 @@
+"""Every key expression of the workspace, built and parsed in one place.
+
+Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
+
+    sarw/<ws>/human/<human_id>/head            HeadPose in the headset's world
+    sarw/<ws>/human/<human_id>/head_map        HeadPose in map (after alignment)
+    sarw/<ws>/human/<human_id>/alignment       Alignment (T_map_holo)
+    sarw/<ws>/human/<human_id>/mesh            SpatialMesh
+    sarw/<ws>/human/<human_id>/vpt/objects     VptObjects
+    sarw/<ws>/human/<human_id>/vpt/regions     VptRegions
+    sarw/<ws>/robot/<robot_id>/pose            RobotPose
+    sarw/<ws>/robot/<robot_id>/keypoints       BodyKeypoints
+    sarw/<ws>/robot/<robot_id>/cloud           PointCloud (camera frame)
+    sarw/<ws>/robot/<robot_id>/cloud_aug       PointCloud with holograms
+    sarw/<ws>/robot/<robot_id>/color           Image
+    sarw/<ws>/robot/<robot_id>/depth           Image (registered to colour)
+    sarw/<ws>/robot/<robot_id>/camera_info     CameraInfo
+    sarw/<ws>/robot/<robot_id>/color_aug       Image with holograms
+    sarw/<ws>/robot/<robot_id>/labels          Image (labels16)
+    sarw/<ws>/tf/<source_id>                   Transforms
+    sarw/<ws>/hologram/<hologram_id>/state     HologramStates (that one)
+    sarw/<ws>/hologram/<hologram_id>/move      HologramMove (by its holder)
+    sarw/<ws>/hologram/<hologram_id>/model     ModelRef
+    sarw/<ws>/holograms/state                  HologramStates (batched)
+    sarw/<ws>/model/<model_hash>               queryable: ModelBlob
+    sarw/<ws>/coord/claim/<hologram_id>        queryable: OwnershipClaim -> Grant | Refusal
+    sarw/<ws>/coord/release/<hologram_id>      queryable: OwnershipRelease -> Reply
+    sarw/<ws>/coord/spawn/<hologram_id>        queryable: HologramSpawn -> Reply
+    sarw/<ws>/coord/remove/<hologram_id>       queryable: HologramRemove -> Reply
+    sarw/<ws>/coord/snapshot                   queryable: -> HologramStates(snapshot)
+    sarw/<ws>/coord/ownership/<hologram_id>    OwnershipGrant | OwnershipRelease events
+    sarw/<ws>/live/<device_id>/<node_id>/<incarnation>   liveliness token
+    sarw/<ws>/health/<device_id>/<node_id>     NodeHealth
+    sarw/<ws>/presence/<device_id>/<node_id>   NodePresence
+    sarw/<ws>/ros/<topic...>                   RosMessage (rosbridge pass-through)
+    sarw/<ws>/game/events                      GameEvent
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from sarw_edge.errors import KeyExprError
+
+ROOT = "sarw"
+_ID = re.compile(r"^[A-Za-z0-9_.~-]+$")
+
+#: stream name -> (template, frame schemas allowed on it)
+STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "human.head": ("human/{human_id}/head", ("head_pose",)),
+    "human.head_map": ("human/{human_id}/head_map", ("head_pose",)),
+    "human.alignment": ("human/{human_id}/alignment", ("alignment",)),
+    "human.mesh": ("human/{human_id}/mesh", ("spatial_mesh",)),
+    "human.vpt.objects": ("human/{human_id}/vpt/objects", ("vpt_objects",)),
+    "human.vpt.regions": ("human/{human_id}/vpt/regions", ("vpt_regions",)),
+    "robot.pose": ("robot/{robot_id}/pose", ("robot_pose",)),
+    "robot.keypoints": ("robot/{robot_id}/keypoints", ("body_keypoints",)),
+    "robot.cloud": ("robot/{robot_id}/cloud", ("point_cloud",)),
+    "robot.cloud_aug": ("robot/{robot_id}/cloud_aug", ("point_cloud",)),
+    "robot.color": ("robot/{robot_id}/color", ("image", "compressed_image")),
+    "robot.depth": ("robot/{robot_id}/depth", ("image",)),
+    "robot.camera_info": ("robot/{robot_id}/camera_info", ("camera_info",)),
+    "robot.color_aug": ("robot/{robot_id}/color_aug", ("image",)),
+    "robot.labels": ("robot/{robot_id}/labels", ("image",)),
+    "tf": ("tf/{source_id}", ("transforms",)),
+    "hologram.state": ("hologram/{hologram_id}/state", ("hologram_states",)),
+    "hologram.move": ("hologram/{hologram_id}/move", ("hologram_move",)),
+    "hologram.model": ("hologram/{hologram_id}/model", ("model_ref",)),
+    "holograms.state": ("holograms/state", ("hologram_states",)),
+    "model": ("model/{model_hash}", ("model_blob",)),
+    "coord.claim": ("coord/claim/{hologram_id}", ("ownership_claim", "ownership_grant", "ownership_refusal")),
+    "coord.release": ("coord/release/{hologram_id}", ("ownership_release", "reply")),
+    "coord.spawn": ("coord/spawn/{hologram_id}", ("hologram_spawn", "reply")),
+    "coord.remove": ("coord/remove/{hologram_id}", ("hologram_remove", "reply")),
+    "coord.snapshot": ("coord/snapshot", ("hologram_states",)),
+    "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release")),
+    "live": ("live/{device_id}/{node_id}/{incarnation}", ()),
+    "health": ("health/{device_id}/{node_id}", ("node_health",)),
+    "presence": ("presence/{device_id}/{node_id}", ("node_presence",)),
+    "ros": ("ros/{topic}", ("ros_message",)),
+    "game.events": ("game/events", ("game_event",)),
+}
+
+
+@dataclass(frozen=True)
+class ParsedKey:
+    """A key split into its workspace, stream name and ids."""
+
+    workspace: str
+    stream: str
+    ids: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def schemas(self) -> tuple[str, ...]:
+        return STREAMS[self.stream][1]
+
+
+def check_id(value: str, what: str = "id") -> str:
+    if not isinstance(value, str) or not _ID.match(value):
+        raise KeyExprError(f"{what} {value!r}: expected letters, digits, '_', '.', '~' or '-'", field=what)
+    return value
+
+
+def key(workspace: str, stream: str, **ids: str) -> str:
+    """Build the key of ``stream`` (a name of :data:`STREAMS`) with its ids."""
+    try:
+        template = STREAMS[stream][0]
+    except KeyError:
+        raise KeyExprError(f"unknown stream {stream!r}", field="stream") from None
+    check_id(workspace, "workspace")
+    for name, value in ids.items():
+        if name == "topic":
+            _check_topic(value)
+        else:
+            check_id(value, name)
+    try:
+        return f"{ROOT}/{workspace}/" + template.format(**ids)
+    except KeyError as err:
+        raise KeyExprError(f"stream {stream!r} needs id {err.args[0]!r}", field=str(err.args[0])) from None
+
+
+def _check_topic(topic: str) -> None:
+    parts = topic.strip("/").split("/")
+    if not topic.strip("/") or not all(_ID.match(p) for p in parts):
+        raise KeyExprError(f"ros topic {topic!r}: expected segments of letters, digits, '_', '.', '~' or '-'", field="topic")
+
+
+def pattern(workspace: str, stream: str, **ids: str) -> str:
+    """A key expression for ``stream`` with every id not given as ``*``
+    (``ros`` topics as ``**``)."""
+    template = STREAMS[stream][0]
+    names = re.findall(r"{(\w+)}", template)
+    filled = {n: ids.get(n, "**" if n == "topic" else "*") for n in names}
+    return f"{ROOT}/{workspace}/" + template.format(**filled)
+
+
+def workspace_pattern(workspace: str) -> str:
+    return f"{ROOT}/{workspace}/**"
+
+
+# compiled once: stream -> regex with named groups
+_PARSERS: list[tuple[str, re.Pattern[str]]] = []
+for _name, (_tmpl, _schemas) in STREAMS.items():
+    _rx = re.escape(_tmpl)
+    _rx = re.sub(r"\\{(\w+)\\}", lambda m: f"(?P<{m.group(1)}>[A-Za-z0-9_.~-]+)", _rx)
+    _rx = _rx.replace("(?P<topic>[A-Za-z0-9_.~-]+)", "(?P<topic>[A-Za-z0-9_.~/-]+)")
+    _PARSERS.append((_name, re.compile(r"^(?P<__ws>[A-Za-z0-9_.~-]+)/" + _rx + "$")))
+
+
+def parse(keyexpr: str) -> ParsedKey:
+    """Split a concrete key into workspace, stream and ids."""
+    text = str(keyexpr)
+    prefix = ROOT + "/"
+    if not text.startswith(prefix):
+        raise KeyExprError(f"key {text!r}: expected to start with {prefix!r}", field="key")
+    rest = text[len(prefix) :]
+    for name, rx in _PARSERS:
+        m = rx.match(rest)
+        if m:
+            ids = {k: v for k, v in m.groupdict().items() if k != "__ws"}
+            return ParsedKey(m.group("__ws"), name, ids)
+    raise KeyExprError(f"key {text!r}: not a sarw stream", field="key")
+
+
+def _chunks_match(pat: list[str], key: list[str]) -> bool:
+    if not pat:
+        return not key
+    head = pat[0]
+    if head == "**":
+        return any(_chunks_match(pat[1:], key[i:]) for i in range(len(key) + 1))
+    if not key:
+        return False
+    if head == "*" or head == key[0]:
+        return _chunks_match(pat[1:], key[1:])
+    if "*" in head:  # sub-chunk wildcard, as zenoh's "$*"
+        rx = "^" + ".*".join(re.escape(p) for p in head.replace("$*", "*").split("*")) + "$"
+        return bool(re.match(rx, key[0])) and _chunks_match(pat[1:], key[1:])
+    return False
+
+
+def matches(keyexpr: str, key_: str) -> bool:
+    """Whether the concrete key ``key_`` is in the key expression ``keyexpr``
+    (zenoh semantics: ``*`` one chunk, ``**`` any number of chunks)."""
+    return _chunks_match(str(keyexpr).split("/"), str(key_).split("/"))
