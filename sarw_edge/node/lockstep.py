@@ -153,7 +153,9 @@ class Lockstep:
             self.settle()
         return now
 
-    def run_until(self, t_end: float | None = None, until: Callable[[], bool] | None = None, max_steps: int = 10_000_000) -> float:
+    def run_until(
+        self, t_end: float | None = None, until: Callable[[], bool] | None = None, max_steps: int = 10_000_000
+    ) -> float:
         """Step until simulated time reaches ``t_end`` or ``until()`` holds."""
         for _ in range(max_steps):
             if until is not None and until():

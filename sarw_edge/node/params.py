@@ -41,7 +41,9 @@ def _value(tp: Any, v: Any, where: str) -> Any:
                 return _value(a, v, where)
             except ConfigError as err:
                 errors.append(str(err))
-        raise ConfigError(errors[0] if len(errors) == 1 else f"{where}: no accepted form: {'; '.join(errors)}", field=where)
+        raise ConfigError(
+            errors[0] if len(errors) == 1 else f"{where}: no accepted form: {'; '.join(errors)}", field=where
+        )
     if origin is list:
         (item,) = typing.get_args(tp)
         if not isinstance(v, list):

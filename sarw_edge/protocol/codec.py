@@ -226,9 +226,11 @@ def _quat_decoder(spec: QuatSpec) -> Decoder:
         q = _fixed_floats(v, 4, path, lim)
         n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if abs(n - 1.0) > spec.tol:
-            raise ValidationError(path, f"a unit quaternion (norm within {spec.tol} of 1)", f"norm {n:.6g}", cause=f"quat:{path}")
+            raise ValidationError(
+                path, f"a unit quaternion (norm within {spec.tol} of 1)", f"norm {n:.6g}", cause=f"quat:{path}"
+            )
         if n == 1.0:
-            return q
+            return (q[0], q[1], q[2], q[3])
         return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
     return dec
@@ -383,9 +385,9 @@ def _codec_for(tp: Any, where: str) -> tuple[Decoder, Encoder]:
         d, e = _codec_for(item, where)
         return _dict_decoder(d), _dict_encoder(e)
     if origin is tuple:
-        args = typing.get_args(tp)
-        if all(a is float for a in args):
-            n = len(args)
+        targs = typing.get_args(tp)
+        if all(a is float for a in targs):
+            n = len(targs)
             return (lambda v, p, lim: _fixed_floats(v, n, p, lim)), _enc_floats
         raise TypeError(f"{where}: only tuples of floats are supported")
     if isinstance(tp, type):
@@ -436,15 +438,13 @@ def _header(v: Any, lim: Limits, expected: type[Frame] | None) -> tuple[type[Fra
         raise ValidationError("header.schema", "a schema name", schema)
     cls = REGISTRY.get(schema)
     if cls is None:
-        raise VersionError(f"field 'header.schema': unknown schema {schema!r}", field="header.schema", cause="unknown_schema")
+        raise VersionError(
+            f"field 'header.schema': unknown schema {schema!r}", field="header.schema", cause="unknown_schema"
+        )
     if expected is not None and cls is not expected:
         raise ValidationError("header.schema", repr(expected.SCHEMA), schema, cause="wrong_schema")
     version = v.get("version")
-    if (
-        not isinstance(version, list)
-        or len(version) != 2
-        or not all(type(x) is int for x in version)
-    ):
+    if not isinstance(version, list) or len(version) != 2 or not all(type(x) is int for x in version):
         raise ValidationError("header.version", "[major, minor]", version)
     if version[0] != cls.VERSION[0]:
         raise VersionError(

@@ -12,9 +12,10 @@ up; quaternions (x, y, z, w); a ``Pose`` in a frame's ``header.frame_id`` is
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
-from typing import Any, ClassVar, TypeVar
+from enum import Enum, StrEnum
+from typing import ClassVar, TypeVar, dataclass_transform
 
 from sarw_edge.protocol.types import (
     IDENTITY_QUAT,
@@ -57,16 +58,17 @@ class Frame:
     header: Header
 
     def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
+        if type(other) is not type(self) or not isinstance(other, Frame):
             return NotImplemented
         from sarw_edge.protocol.codec import encode
 
-        return encode(self) == encode(other)  # type: ignore[arg-type]
+        return encode(self) == encode(other)
 
     __hash__ = None  # type: ignore[assignment]
 
 
-def frame(schema: str, major: int = 1, minor: int = 0) -> Any:
+@dataclass_transform(frozen_default=True, eq_default=False, field_specifiers=(field,))
+def frame(schema: str, major: int = 1, minor: int = 0) -> Callable[[type[F]], type[F]]:
     """Class decorator: make a frame dataclass and register it under ``schema``."""
 
     def wrap(cls: type[F]) -> type[F]:
@@ -102,7 +104,7 @@ class Keypoint:
     score: float = 1.0
 
 
-class KeypointSpace(str, Enum):
+class KeypointSpace(StrEnum):
     CAMERA = "camera"
     PIXEL = "pixel"
 
@@ -164,7 +166,7 @@ class RegionCode(int, Enum):
     OCCUPIED = 4
 
 
-class AgentKind(str, Enum):
+class AgentKind(StrEnum):
     HUMAN = "human"
     ROBOT = "robot"
     SYSTEM = "system"

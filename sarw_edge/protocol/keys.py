@@ -123,7 +123,9 @@ def key(workspace: str, stream: str, **ids: str) -> str:
 def _check_topic(topic: str) -> None:
     parts = topic.strip("/").split("/")
     if not topic.strip("/") or not all(_ID.match(p) for p in parts):
-        raise KeyExprError(f"ros topic {topic!r}: expected segments of letters, digits, '_', '.', '~' or '-'", field="topic")
+        raise KeyExprError(
+            f"ros topic {topic!r}: expected segments of letters, digits, '_', '.', '~' or '-'", field="topic"
+        )
 
 
 def pattern(workspace: str, stream: str, **ids: str) -> str:

@@ -31,7 +31,9 @@ def check_key(key: str | keys.ParsedKey, frame: Frame) -> None:
         if isinstance(frame, HologramStates) and name == "hologram_id":
             for i, st in enumerate(frame.states):
                 if st.hologram_id != value:
-                    raise ValidationError(f"states[{i}].hologram_id", f"{value!r} (the id in the key)", st.hologram_id, cause="key_id")
+                    raise ValidationError(
+                        f"states[{i}].hologram_id", f"{value!r} (the id in the key)", st.hologram_id, cause="key_id"
+                    )
             continue
         actual = getattr(frame, name, None)
         if actual is not None and actual != value:
