@@ -137,7 +137,10 @@ class MemoryBus(Bus):
                 continue
             assert d.fn is not None
             for rk, rf in d.fn(keyexpr, frame):  # type: ignore[attr-defined]
-                replies.append((rk, decode_sample(rk, encode(rf))))
+                try:
+                    replies.append((rk, decode_sample(rk, encode(rf))))
+                except ProtocolError as err:
+                    self.reject(rk, err)
         return replies
 
     def request(self, keyexpr: str, payload: Frame | None, on_reply: ReplyHandler, timeout: float = 2.0) -> None:

@@ -1,0 +1,130 @@
+"""The lockstep driver, the in-memory bus and the node base, with a pair of nodes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pytest
+
+from sarw_edge.errors import ConfigError
+from sarw_edge.node import Lockstep, Node, SimClock, parse_params
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import (
+    Frame,
+    HeadPose,
+    HologramStates,
+    NodeHealth,
+    Pose,
+)
+
+
+@dataclass(frozen=True)
+class PubParams:
+    rate_hz: float = 10.0
+    human_id: str = "h1"
+
+
+class Pub(Node[PubParams]):
+    KIND = "test-pub"
+    Params = PubParams
+
+    def start(self) -> None:
+        self.tick_hz = self.params.rate_hz
+        self.noise: list[float] = []
+
+    def tick(self, now: float) -> None:
+        x = float(self.rng.normal())
+        self.noise.append(x)
+        hid = self.params.human_id
+        self.publish(
+            self.key("human.head", human_id=hid), HeadPose(self.header(f"holo/{hid}"), hid, Pose((now, x, 0.0)))
+        )
+
+
+class Sub(Node[PubParams]):
+    KIND = "test-sub"
+    Params = PubParams
+
+    def start(self) -> None:
+        self.got: list[tuple[float, float]] = []
+        self.replies: list[list[tuple[str, Frame]]] = []
+        self.live: list[tuple[str, bool]] = []
+        self.subscribe(self.pattern("human.head"), HeadPose, self.on_head)
+        self.queryable(
+            self.pattern("coord.snapshot"), lambda k, p: [(k, HologramStates(self.header(), [], snapshot=True))]
+        )
+        self.watch(self.pattern("live"), lambda k, alive: self.live.append((k, alive)))
+
+    def on_head(self, key: str, frame: HeadPose) -> None:
+        self.got.append((self.clock.now(), frame.pose.position[0]))
+
+
+def test_pair_of_nodes_in_lockstep() -> None:
+    ls = Lockstep(workspace="t", seed=3)
+    sub = ls.add(Sub, "sub")
+    ls.add(Pub, "pub", {"rate_hz": 5.0})
+    ls.run_until(1.0)
+    # ticks at 0, 0.2, ..., 1.0; each frame handled in the instant it was sent
+    assert [round(t, 6) for t, _ in sub.got] == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+    assert all(abs(t - x) < 1e-9 for t, x in sub.got)
+    assert ls.clock.now() == pytest.approx(1.0)
+
+
+def test_same_seed_same_run_and_other_seed_differs() -> None:
+    def run(seed: int) -> list[float]:
+        ls = Lockstep(seed=seed)
+        pub = ls.add(Pub, "pub")
+        ls.run_until(0.5)
+        return pub.noise
+
+    assert run(1) == run(1)
+    assert run(1) != run(2)
+
+
+def test_request_reply_and_liveliness() -> None:
+    ls = Lockstep(workspace="t")
+    sub = ls.add(Sub, "sub")
+    pub = ls.add(Pub, "pub")
+    answers: list[list[tuple[str, Frame]]] = []
+    pub.request(keys.key("t", "coord.snapshot"), None, answers.append)
+    ls.settle()
+    assert len(answers) == 1 and isinstance(answers[0][0][1], HologramStates) and answers[0][0][1].snapshot
+    token = pub.token_key
+    assert (token, True) in sub.live
+    ls.kill("pub")
+    assert sub.live[-1] == (token, False)
+
+
+def test_bad_frames_are_counted_and_the_node_goes_on() -> None:
+    ls = Lockstep(workspace="t")
+    sub = ls.add(Sub, "sub")
+    health: list[NodeHealth] = []
+    watcher = ls.add(Pub, "watch", {"rate_hz": 0.0})
+    watcher.subscribe(keys.pattern("t", "health"), NodeHealth, lambda k, f: health.append(f))
+    bus = ls.network.endpoints[-1]
+    bus.publish_bytes("sarw/t/human/h1/head", b"\xc1")  # not msgpack
+    good = HeadPose(watcher.header(), "h2", Pose())
+    bus.publish("sarw/t/human/h1/head", good)  # id in key disagrees with the frame
+    bad_quat = HeadPose(watcher.header(), "h1", Pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 2.0)))
+    bus.publish("sarw/t/human/h1/head", bad_quat)
+    ls.settle()
+    assert sub.rejections.counts == {"msgpack": 1, "key_id": 1, "quat:pose.orientation": 1}
+    bus.publish("sarw/t/human/h1/head", HeadPose(watcher.header(), "h1", Pose()))
+    ls.run_until(1.5)
+    assert len(sub.got) == 1
+    mine = [h for h in health if h.node_id == "sub"]
+    assert mine and mine[-1].rejected["key_id"] == 1 and mine[-1].state == "running"
+
+
+def test_sim_clock_never_goes_back() -> None:
+    c = SimClock(5.0)
+    with pytest.raises(ValueError):
+        c.set(4.0)
+
+
+def test_params_are_strict() -> None:
+    assert parse_params(PubParams, {"rate_hz": 2}) == PubParams(rate_hz=2.0)
+    with pytest.raises(ConfigError, match="unknown field 'rate'"):
+        parse_params(PubParams, {"rate": 2}, "pub.params")
+    with pytest.raises(ConfigError, match=r"pub.params.rate_hz: expected a number"):
+        parse_params(PubParams, {"rate_hz": "fast"}, "pub.params")
