@@ -77,7 +77,9 @@ def test_grid_from_mesh_marks_a_box_and_ignores_the_floor() -> None:
     floor.apply_translation((2.0, 2.0, -0.01))
     mesh = trimesh.util.concatenate([box, floor])
     grid = OccupancyGrid.from_mesh(ROOM, 0.1, mesh.vertices, mesh.faces, z_band=(0.05, 0.6))
-    assert not grid.is_free_xy(1.55, 2.0) and not grid.is_free_xy(2.45, 2.4)
+    # the box's walls are marked (the surface, not the inside, as a sensor sees it)
+    assert not (grid.is_free_xy(1.45, 2.0) and grid.is_free_xy(1.55, 2.0))
+    assert not (grid.is_free_xy(2.45, 2.4) and grid.is_free_xy(2.55, 2.4))
     assert grid.is_free_xy(1.0, 1.0)
 
 
