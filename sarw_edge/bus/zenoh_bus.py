@@ -1,0 +1,428 @@
+"""The Zenoh bus: the one module of sarw-edge that imports zenoh.
+
+A :class:`ZenohBus` is one Zenoh session behind the :class:`~sarw_edge.bus.base.Bus`
+interface. Zenoh calls our callbacks on its own threads; they stay short:
+
+* a subscriber decodes and validates the sample there (the node thread never
+  sees bytes) and posts ``handler(key, frame)`` -- or ``reject(key, error)`` --
+  into the bus's :class:`~sarw_edge.bus.base.Inbox`;
+* a queryable posts the query itself; the node thread computes the replies and
+  finishes the query with ``with query:`` (zenoh-python #459: a query still
+  referenced after ``reply`` makes the querier wait for its timeout);
+* :meth:`ZenohBus.request` collects replies on a Zenoh thread and posts
+  ``on_reply(replies)`` once, when the query is done or timed out.
+
+Sessions come from :class:`ZenohSettings`, layered like the zenoh-python
+examples: a config file, then the explicit settings (mode, listen, connect,
+multicast scouting), then ``--cfg KEY:VALUE`` overrides, which win. A process
+that exits with a Python-callback declaration alive hangs (zenoh-python #434),
+so :meth:`ZenohBus.close` undeclares everything, and an ``atexit`` hook closes
+any bus a program forgot. Never fork after opening a session: start node
+processes with ``subprocess`` or the ``spawn`` start method.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import threading
+import weakref
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from sarw_edge.bus.base import Bus, Handler, LivelinessHandler, QueryHandler, ReplyHandler
+from sarw_edge.errors import BusError, ConfigError, ProtocolError
+from sarw_edge.protocol.codec import DEFAULT_LIMITS, Limits, encode, encoding_for
+from sarw_edge.protocol.frames import Frame
+from sarw_edge.protocol.wire import decode_sample
+
+MODES = ("peer", "client", "router")
+
+#: (key, payload bytes, encoding string or None)
+RawHandler = Callable[[str, bytes, str | None], None]
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """How to open a session. ``None`` leaves a value to the config file (or,
+    without one, to sarw-edge's defaults: peer mode, multicast scouting off).
+
+    ``cfg`` holds ``KEY:VALUE`` strings applied last with ``insert_json5``
+    (VALUE is JSON5 text, e.g. ``transport/link/tx/lease:2000`` or
+    ``mode:"client"``)."""
+
+    mode: str | None = None
+    listen: tuple[str, ...] | None = None
+    connect: tuple[str, ...] | None = None
+    multicast_scouting: bool | None = None
+    config_file: str | None = None
+    cfg: tuple[str, ...] = ()
+    timestamping: bool = True
+    lease_ms: int | None = 1000
+
+    def __post_init__(self) -> None:
+        if self.mode is not None and self.mode not in MODES:
+            raise ConfigError(f"zenoh mode: expected one of {list(MODES)}, got {self.mode!r}", field="zenoh.mode")
+        for c in self.cfg:
+            if ":" not in c:
+                raise ConfigError(f"--cfg {c!r}: expected KEY:VALUE", field="zenoh.cfg")
+
+    def override(self, other: ZenohSettings) -> ZenohSettings:
+        """``self`` with every value ``other`` sets on top (cfg lists are joined)."""
+        return replace(
+            self,
+            mode=other.mode if other.mode is not None else self.mode,
+            listen=other.listen if other.listen is not None else self.listen,
+            connect=other.connect if other.connect is not None else self.connect,
+            multicast_scouting=(
+                other.multicast_scouting if other.multicast_scouting is not None else self.multicast_scouting
+            ),
+            config_file=other.config_file if other.config_file is not None else self.config_file,
+            cfg=self.cfg + other.cfg,
+        )
+
+    def to_config(self) -> zenoh.Config:
+        """The zenoh Config these settings describe."""
+        try:
+            if self.config_file is not None:
+                if not Path(self.config_file).is_file():
+                    raise ConfigError(f"zenoh config file {self.config_file!r}: not found", field="zenoh.config")
+                conf = zenoh.Config.from_file(self.config_file)
+            else:
+                conf = zenoh.Config()
+            defaults = self.config_file is None
+            mode = self.mode if self.mode is not None else ("peer" if defaults else None)
+            if mode is not None:
+                conf.insert_json5("mode", json.dumps(mode))
+            if self.listen is not None:
+                conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+            if self.connect is not None:
+                conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            mc = self.multicast_scouting if self.multicast_scouting is not None else (False if defaults else None)
+            if mc is not None:
+                conf.insert_json5("scouting/multicast/enabled", json.dumps(mc))
+            if self.timestamping:
+                conf.insert_json5("timestamping/enabled", json.dumps({"router": True, "peer": True, "client": True}))
+            if self.lease_ms is not None and defaults:
+                conf.insert_json5("transport/link/tx/lease", json.dumps(self.lease_ms))
+                conf.insert_json5("transport/link/tx/keep_alive", json.dumps(4))
+            for c in self.cfg:
+                k, _, v = c.partition(":")
+                try:
+                    conf.insert_json5(k, v)
+                except Exception as err:
+                    raise ConfigError(f"--cfg {c!r}: {err}", field="zenoh.cfg") from err
+        except ConfigError:
+            raise
+        except Exception as err:  # zenoh raises ZError on a bad file or value
+            raise ConfigError(f"zenoh config: {err}", field="zenoh") from err
+        return conf
+
+
+@dataclass(eq=False)
+class _Decl:
+    """One declaration; ``undeclare`` is idempotent and stops late deliveries."""
+
+    bus: ZenohBus
+    obj: Any
+    alive: bool = True
+
+    def undeclare(self) -> None:
+        if not self.alive:
+            return
+        self.alive = False
+        self.bus._forget(self)
+        # the session may be closed already: nothing left to undeclare then
+        with contextlib.suppress(Exception):
+            self.obj.undeclare()
+
+
+@dataclass
+class _Pending:
+    """Replies of one non-blocking request, gathered on Zenoh threads."""
+
+    on_reply: ReplyHandler
+    replies: list[tuple[str, Frame]] = field(default_factory=list)
+    done: bool = False
+
+
+_OPEN: weakref.WeakSet[ZenohBus] = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:
+    for bus in list(_OPEN):
+        bus.close()
+
+
+class ZenohBus(Bus):
+    """A :class:`Bus` on one Zenoh session. Drain :attr:`inbox` to run handlers."""
+
+    def __init__(self, workspace: str, session: zenoh.Session, limits: Limits = DEFAULT_LIMITS) -> None:
+        super().__init__(workspace)
+        self.session = session
+        self.limits = limits
+        self._decls: list[_Decl] = []
+        self._publishers: dict[str, Any] = {}
+        self._lock = threading.Lock()
+        self.closed = False
+        _OPEN.add(self)
+
+    # ------------------------------------------------------------------ plumbing
+
+    def _check(self) -> None:
+        if self.closed:
+            raise BusError("the zenoh bus is closed")
+
+    def _keep(self, obj: Any) -> _Decl:
+        d = _Decl(self, obj)
+        with self._lock:
+            self._decls.append(d)
+        return d
+
+    def _forget(self, d: _Decl) -> None:
+        with self._lock:
+            if d in self._decls:
+                self._decls.remove(d)
+
+    def _reject(self, key: str, err: ProtocolError) -> None:
+        # looked up when run, so a node may set ``bus.reject`` at any time
+        self.reject(key, err)
+
+    def _decode(self, key: str, payload: bytes, expected: type[Frame] | None = None) -> Frame | ProtocolError:
+        try:
+            return decode_sample(key, payload, expected, self.limits)
+        except ProtocolError as err:
+            return err
+
+    # ------------------------------------------------------------------ publish
+
+    def publish(self, key: str, frame: Frame) -> None:
+        self.publish_bytes(key, encode(frame), encoding_for(frame))
+
+    def publish_bytes(self, key: str, data: bytes, encoding: str | None = None) -> None:
+        """Send raw bytes on ``key`` (tests send malformed frames this way)."""
+        self._check()
+        pub = self._publishers.get(key)
+        try:
+            if pub is None and len(self._publishers) < 4096:
+                pub = self.session.declare_publisher(key)
+                self._publishers[key] = pub
+            if pub is not None:
+                pub.put(data, encoding=encoding)
+            else:
+                self.session.put(key, data, encoding=encoding)
+        except Exception as err:
+            raise BusError(f"publish on {key!r} failed: {err}", field="key") from err
+
+    # ------------------------------------------------------------------ subscribe
+
+    def subscribe(self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None) -> _Decl:
+        self._check()
+        holder: list[_Decl] = []
+
+        def deliver(key: str, frame: Frame) -> None:
+            if holder and holder[0].alive:
+                handler(key, frame)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            key = str(sample.key_expr)
+            got = self._decode(key, sample.payload.to_bytes(), expected)
+            if isinstance(got, ProtocolError):
+                self.inbox.post(self._reject, key, got)
+            else:
+                self.inbox.post(deliver, key, got)
+
+        d = self._declare(lambda: self.session.declare_subscriber(keyexpr, on_sample), keyexpr)
+        holder.append(d)
+        return d
+
+    def subscribe_raw(self, keyexpr: str, handler: RawHandler) -> _Decl:
+        """``handler(key, payload, encoding)`` on the inbox for every sample,
+        undecoded (``inspect --raw`` and tests)."""
+        self._check()
+        holder: list[_Decl] = []
+
+        def deliver(key: str, data: bytes, enc: str | None) -> None:
+            if holder and holder[0].alive:
+                handler(key, data, enc)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            enc = str(sample.encoding) if sample.encoding is not None else None
+            self.inbox.post(deliver, str(sample.key_expr), sample.payload.to_bytes(), enc)
+
+        d = self._declare(lambda: self.session.declare_subscriber(keyexpr, on_sample), keyexpr)
+        holder.append(d)
+        return d
+
+    def _declare(self, make: Callable[[], Any], keyexpr: str) -> _Decl:
+        try:
+            return self._keep(make())
+        except Exception as err:
+            raise BusError(f"declaring on {keyexpr!r} failed: {err}", field="keyexpr") from err
+
+    # ------------------------------------------------------------------ queries
+
+    def declare_queryable(self, keyexpr: str, handler: QueryHandler) -> _Decl:
+        self._check()
+        holder: list[_Decl] = []
+
+        def answer(query: zenoh.Query) -> None:
+            with query:
+                if not (holder and holder[0].alive) or self.closed:
+                    return
+                key = str(query.key_expr)
+                frame: Frame | None = None
+                if query.payload is not None:
+                    got = self._decode(key, query.payload.to_bytes())
+                    if isinstance(got, ProtocolError):
+                        self._reject(key, got)
+                        return
+                    frame = got
+                for rk, rf in handler(key, frame):
+                    query.reply(rk, encode(rf), encoding=encoding_for(rf))
+
+        def on_query(query: zenoh.Query) -> None:
+            self.inbox.post(answer, query)
+
+        d = self._declare(lambda: self.session.declare_queryable(keyexpr, on_query), keyexpr)
+        holder.append(d)
+        return d
+
+    def _get_args(self, payload: Frame | None, timeout: float) -> dict[str, Any]:
+        args: dict[str, Any] = {"consolidation": zenoh.ConsolidationMode.NONE, "timeout": timeout}
+        if payload is not None:
+            args["payload"] = encode(payload)
+            args["encoding"] = encoding_for(payload)
+        return args
+
+    def _reply_frame(self, reply: zenoh.Reply) -> tuple[str, Frame] | ProtocolError | None:
+        sample = reply.ok
+        if sample is None:
+            return None
+        key = str(sample.key_expr)
+        got = self._decode(key, sample.payload.to_bytes())
+        return got if isinstance(got, ProtocolError) else (key, got)
+
+    def request(self, keyexpr: str, payload: Frame | None, on_reply: ReplyHandler, timeout: float = 2.0) -> None:
+        self._check()
+        pending = _Pending(on_reply)
+
+        def on_one(reply: zenoh.Reply) -> None:
+            got = self._reply_frame(reply)
+            if isinstance(got, ProtocolError):
+                self.inbox.post(self._reject, keyexpr, got)
+            elif got is not None:
+                pending.replies.append(got)
+
+        def on_done() -> None:
+            if not pending.done:
+                pending.done = True
+                self.inbox.post(pending.on_reply, list(pending.replies))
+
+        try:
+            self.session.get(keyexpr, zenoh.handlers.Callback(on_one, on_done), **self._get_args(payload, timeout))
+        except Exception as err:
+            raise BusError(f"query on {keyexpr!r} failed: {err}", field="keyexpr") from err
+
+    def query(self, keyexpr: str, payload: Frame | None = None, timeout: float = 2.0) -> list[tuple[str, Frame]]:
+        self._check()
+        try:
+            replies = self.session.get(keyexpr, **self._get_args(payload, timeout))
+            out: list[tuple[str, Frame]] = []
+            for reply in replies:
+                got = self._reply_frame(reply)
+                if isinstance(got, ProtocolError):
+                    self.inbox.post(self._reject, keyexpr, got)
+                elif got is not None:
+                    out.append(got)
+            return out
+        except Exception as err:
+            raise BusError(f"query on {keyexpr!r} failed: {err}", field="keyexpr") from err
+
+    # ------------------------------------------------------------------ liveliness
+
+    def declare_token(self, key: str) -> _Decl:
+        self._check()
+        return self._declare(lambda: self.session.liveliness().declare_token(key), key)
+
+    def watch_liveliness(self, keyexpr: str, handler: LivelinessHandler, history: bool = True) -> _Decl:
+        self._check()
+        holder: list[_Decl] = []
+
+        def deliver(key: str, alive: bool) -> None:
+            if holder and holder[0].alive:
+                handler(key, alive)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            self.inbox.post(deliver, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+        d = self._declare(
+            lambda: self.session.liveliness().declare_subscriber(keyexpr, on_sample, history=history), keyexpr
+        )
+        holder.append(d)
+        return d
+
+    def live_tokens(self, keyexpr: str, timeout: float = 2.0) -> list[str]:
+        """The liveliness tokens on ``keyexpr`` now (a blocking liveliness get)."""
+        self._check()
+        try:
+            return [str(r.ok.key_expr) for r in self.session.liveliness().get(keyexpr, timeout=timeout) if r.ok]
+        except Exception as err:
+            raise BusError(f"liveliness query on {keyexpr!r} failed: {err}", field="keyexpr") from err
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        with self._lock:
+            decls = list(self._decls)
+        for d in reversed(decls):
+            d.undeclare()
+        for pub in self._publishers.values():
+            with contextlib.suppress(Exception):
+                pub.undeclare()
+        self._publishers.clear()
+        with contextlib.suppress(Exception):
+            self.session.close()  # type: ignore[no-untyped-call]
+        _OPEN.discard(self)
+
+
+def open_bus(workspace: str, settings: ZenohSettings | None = None, limits: Limits = DEFAULT_LIMITS) -> ZenohBus:
+    """Open a session from ``settings`` and wrap it in a :class:`ZenohBus`."""
+    conf = (settings or ZenohSettings()).to_config()
+    try:
+        session = zenoh.open(conf)
+    except Exception as err:
+        raise BusError(f"cannot open a zenoh session: {err}") from err
+    return ZenohBus(workspace, session, limits)
+
+
+def settings_from_flags(
+    mode: str | None = None,
+    connect: Sequence[str] | None = None,
+    listen: Sequence[str] | None = None,
+    config: str | None = None,
+    cfg: Sequence[str] = (),
+    no_multicast_scouting: bool = False,
+) -> ZenohSettings:
+    """Settings from the zenoh examples' command-line flags (unset flags stay ``None``)."""
+    return ZenohSettings(
+        mode=mode,
+        connect=tuple(connect) if connect else None,
+        listen=tuple(listen) if listen else None,
+        multicast_scouting=False if no_multicast_scouting else None,
+        config_file=config,
+        cfg=tuple(cfg),
+    )

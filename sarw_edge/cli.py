@@ -1,0 +1,195 @@
+"""The ``sarw-edge`` command.
+
+::
+
+    sarw-edge check FILE                 validate a device file, print a summary
+    sarw-edge up FILE [--for S]          run a device: its router and one process per node
+    sarw-edge node KIND --id ID ...      run one node in the foreground
+    sarw-edge status [--json]            live devices and nodes of a workspace
+    sarw-edge inspect KEYEXPR [--rate]   print frames as canonical JSON, or their rate
+    sarw-edge kinds                      the node kinds this build has
+    sarw-edge version
+    sarw-edge sim ...                    the simulated workspace (sarw_edge.sim.cli)
+
+Session commands take the zenoh examples' flags (``--mode``, ``--connect``,
+``--listen``, ``--config``, ``--cfg KEY:VALUE``, ``--no-multicast-scouting``).
+A user's mistake prints ``error: ...`` and exits 2 (configuration) or 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from sarw_edge.errors import ConfigError, SarwError
+
+EXIT_ERROR = 1
+EXIT_CONFIG = 2
+
+
+def add_zenoh_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("zenoh session")
+    g.add_argument("-m", "--mode", choices=("peer", "client", "router"), help="the session mode")
+    g.add_argument("-e", "--connect", action="append", metavar="ENDPOINT", help="an endpoint to connect to")
+    g.add_argument("-l", "--listen", action="append", metavar="ENDPOINT", help="an endpoint to listen on")
+    g.add_argument("-c", "--config", metavar="FILE", help="a zenoh JSON5 config file")
+    g.add_argument(
+        "--cfg", action="append", default=[], metavar="KEY:VALUE", help="a config value (JSON5), e.g. mode:'client'"
+    )
+    g.add_argument("--no-multicast-scouting", action="store_true", help="disable multicast scouting")
+
+
+def zenoh_settings(ns: argparse.Namespace) -> Any:
+    from sarw_edge.bus.zenoh_bus import settings_from_flags
+
+    return settings_from_flags(
+        mode=ns.mode,
+        connect=ns.connect,
+        listen=ns.listen,
+        config=ns.config,
+        cfg=ns.cfg,
+        no_multicast_scouting=ns.no_multicast_scouting,
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sarw-edge", description="A Zenoh edge runtime for a shared AR workspace.")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    c = sub.add_parser("check", help="validate a device file without starting it")
+    c.add_argument("file")
+
+    u = sub.add_parser("up", help="run a device: its router session and one process per node")
+    u.add_argument("file")
+    u.add_argument("--for", dest="duration", type=float, metavar="SECONDS", help="stop cleanly after SECONDS")
+    u.add_argument("--grace", type=float, default=3.0, metavar="SECONDS", help="SIGTERM -> SIGKILL grace period")
+    add_zenoh_flags(u)
+
+    n = sub.add_parser("node", help="run one node in the foreground")
+    n.add_argument("kind")
+    n.add_argument("--id", required=True, dest="node_id")
+    n.add_argument("--workspace", "-w", default="default")
+    n.add_argument("--device", default="dev")
+    n.add_argument("--params", default="{}", metavar="JSON", help="the node's parameters as a JSON object")
+    n.add_argument("--seed", type=int, default=0)
+    n.add_argument("--health-hz", type=float, default=1.0, help="health frames per second")
+    add_zenoh_flags(n)
+
+    s = sub.add_parser("status", help="list live devices and nodes (like `ros2 node list`)")
+    s.add_argument("--json", action="store_true", help="one JSON document")
+    s.add_argument("--workspace", "-w", default="default")
+    s.add_argument("--wait", type=float, default=1.5, metavar="SECONDS", help="how long to gather health frames")
+    add_zenoh_flags(s)
+
+    i = sub.add_parser("inspect", help="print frames (like `ros2 topic echo`), or their rate (`hz`)")
+    i.add_argument("keyexpr")
+    i.add_argument("--count", "-n", type=int, default=0, help="stop after N frames (0: never)")
+    i.add_argument("--rate", action="store_true", help="print the rate per key once a second")
+    i.add_argument("--raw", action="store_true", help="print key, encoding and payload size, do not decode")
+    i.add_argument("--for", dest="duration", type=float, metavar="SECONDS", help="stop after SECONDS")
+    add_zenoh_flags(i)
+
+    sub.add_parser("kinds", help="list the node kinds")
+    sub.add_parser("version", help="print the version")
+    sm = sub.add_parser("sim", help="the simulated workspace", add_help=False)
+    sm.add_argument("args", nargs=argparse.REMAINDER)
+    return p
+
+
+def _logging(verbose: int) -> None:
+    from sarw_edge.runtime.node_proc import LOG_FORMAT
+
+    level = logging.WARNING if verbose == 0 else logging.INFO if verbose == 1 else logging.DEBUG
+    logging.basicConfig(level=level, format=LOG_FORMAT, stream=sys.stderr)
+
+
+def _run(ns: argparse.Namespace) -> int:
+    cmd = ns.command
+    if cmd == "version":
+        from sarw_edge import __version__
+
+        print(f"sarw-edge {__version__}")
+        return 0
+    if cmd == "kinds":
+        from sarw_edge.nodes import kinds
+
+        for k in kinds():
+            print(k)
+        return 0
+    if cmd == "node":
+        from sarw_edge.runtime.node_proc import NodeSpecArgs, run_node_process
+
+        _logging(max(ns.verbose, 1))
+        spec = NodeSpecArgs(ns.kind, ns.node_id, ns.workspace, ns.device, ns.params, ns.seed, ns.health_hz)
+        return run_node_process(spec, zenoh_settings(ns))
+    if cmd == "check":
+        from sarw_edge.runtime.device import load_device
+
+        dev = load_device(ns.file)
+        print(dev.summary())
+        return 0
+    if cmd == "up":
+        from sarw_edge.runtime.device import load_device
+        from sarw_edge.runtime.supervisor import Supervisor
+
+        _logging(max(ns.verbose, 1))
+        dev = load_device(ns.file)
+        return Supervisor(dev, overrides=zenoh_settings(ns), grace=ns.grace, verbose=ns.verbose).run(ns.duration)
+    if cmd == "status":
+        from sarw_edge.runtime.inspect import status
+
+        _logging(ns.verbose)
+        return status(ns.workspace, zenoh_settings(ns), as_json=ns.json, wait=ns.wait)
+    if cmd == "inspect":
+        from sarw_edge.runtime.inspect import inspect
+
+        _logging(ns.verbose)
+        return inspect(ns.keyexpr, zenoh_settings(ns), count=ns.count, rate=ns.rate, raw=ns.raw, duration=ns.duration)
+    raise AssertionError(cmd)
+
+
+def _sim(argv: list[str]) -> int:
+    try:
+        mod = importlib.import_module("sarw_edge.sim.cli")
+    except ModuleNotFoundError as err:
+        if err.name in ("sarw_edge.sim", "sarw_edge.sim.cli"):
+            print("error: the simulator (sarw_edge.sim.cli) is not part of this build", file=sys.stderr)
+            return EXIT_ERROR
+        raise
+    main_fn = getattr(mod, "main", None)
+    if main_fn is None:
+        print("error: sarw_edge.sim.cli has no main(argv)", file=sys.stderr)
+        return EXIT_ERROR
+    return int(main_fn(argv) or 0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    # `sim` forwards everything after it untouched (its own --help included)
+    head = [a for a in args if not a.startswith("-")][:1]
+    if head == ["sim"]:
+        return _sim(args[args.index("sim") + 1 :])
+    parser = _parser()
+    ns = parser.parse_args(args)
+    if ns.command is None:
+        parser.print_help()
+        return EXIT_CONFIG
+    try:
+        return _run(ns)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_CONFIG
+    except SarwError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
