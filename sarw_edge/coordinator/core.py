@@ -1,0 +1,519 @@
+"""The coordinator's state machine: the authoritative hologram table and its
+ownership rules, sans I/O. ``handle(event, now) -> list[Effect]``.
+
+Rules (paper section III-D; issue 5):
+
+* **Exclusive ownership.** A hologram has at most one owner. A claim never
+  takes a hologram from its holder: it is refused naming the owner. The
+  holder claiming again is granted again (its lease moves to the token it
+  names, e.g. after a restart of the same agent).
+* **Claim window.** The first claim for a free hologram opens a window of
+  ``claim_window_s``; every claim for it inside the window is a candidate
+  and is answered ``PENDING`` (with the settle time). When the window ends
+  the winner is the candidate with the smallest
+  ``(kind rank, -priority, claim stamp, agent id)``, kind rank being
+  human 0, robot 1, system 2: a human before a robot, then the higher
+  ``priority``, then the earlier claim, then the smaller id. The grant is
+  journaled and published as an ownership event; a candidate that claims
+  again after the window gets the decision (grant, or refusal naming the
+  owner). With ``claim_window_s == 0`` claims are settled on arrival.
+* **Leases.** A grant is tied to the claimant's liveliness token. When the
+  token goes the hologram is released where it last was (``lease_ended``).
+  A lease whose token has not been seen alive (yet) must be confirmed within
+  ``token_grace_s`` (``restart_grace_s`` for leases restored after a
+  restart) or it ends (``lease_unconfirmed``). A claim naming a token already
+  seen gone is refused.
+* **Moves** are applied only from the holder; any other move changes nothing
+  and is counted (``moves_refused``, ``moves_unknown``).
+* **Spawn and remove** are open to every agent unless ``spawners`` lists the
+  allowed ones; removing a held hologram is for its holder only. A spawn
+  must name a model whose bytes the adapter stored (:class:`ModelAdded`).
+* **Versions** come from one counter over the whole table, so they only grow,
+  per hologram and overall. The counter is reserved in blocks
+  (:class:`JournalVersions`, journaled before a version of the block is
+  used), so a restart resumes above every version ever handed out.
+
+Effects come in the order the adapter must run them (journal before ack);
+see :mod:`sarw_edge.coordinator.events`.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from sarw_edge.coordinator.events import (
+    Ack,
+    Answer,
+    Claim,
+    ClaimAnswer,
+    ClaimResult,
+    Effect,
+    Event,
+    FlushPoses,
+    JournalRemove,
+    JournalRow,
+    JournalVersions,
+    KeepAlive,
+    ModelAdded,
+    Move,
+    OwnershipChanged,
+    Release,
+    Remove,
+    Row,
+    Spawn,
+    Spawned,
+    StatesChanged,
+    Tick,
+    TokenGone,
+    TokenSeen,
+)
+from sarw_edge.errors import CoordinatorError
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import AgentKind, HologramState, Pose
+
+KIND_RANK: dict[AgentKind, int] = {AgentKind.HUMAN: 0, AgentKind.ROBOT: 1, AgentKind.SYSTEM: 2}
+
+
+def claim_rank(claim: Claim) -> tuple[int, int, float, str]:
+    """The settling order of a claim window: smallest wins."""
+    return (KIND_RANK.get(claim.agent_kind, 3), -claim.priority, claim.stamp, claim.agent_id)
+
+
+@dataclass(frozen=True)
+class CoordinatorConfig:
+    """Times in seconds."""
+
+    claim_window_s: float = 0.02
+    token_grace_s: float = 3.0
+    restart_grace_s: float = 3.0
+    flush_interval_s: float = 0.05
+    keepalive_s: float = 1.0
+    version_block: int = 10_000
+    #: agent ids allowed to spawn and remove; ``None``: every agent
+    spawners: frozenset[str] | None = None
+    #: how many gone tokens to remember (claims naming them are refused)
+    gone_memory: int = 10_000
+
+    def __post_init__(self) -> None:
+        for name in ("claim_window_s", "token_grace_s", "restart_grace_s"):
+            if getattr(self, name) < 0:
+                raise CoordinatorError(f"config {name}: expected >= 0, got {getattr(self, name)}", field=name)
+        if not 0 < self.flush_interval_s <= 0.1:
+            raise CoordinatorError(
+                f"config flush_interval_s: expected in (0, 0.1], got {self.flush_interval_s}", field="flush_interval_s"
+            )
+        if self.keepalive_s <= 0:
+            raise CoordinatorError(f"config keepalive_s: expected > 0, got {self.keepalive_s}", field="keepalive_s")
+        if self.version_block < 1:
+            raise CoordinatorError(
+                f"config version_block: expected >= 1, got {self.version_block}", field="version_block"
+            )
+
+
+class _Entry:
+    """One live hologram (mutable: the core owns it alone)."""
+
+    __slots__ = ("_state", "confirm_by", "hologram_id", "model_hash", "owner", "owner_kind", "pose", "token", "version")
+
+    def __init__(self, hologram_id: str, model_hash: str, pose: Pose, version: int) -> None:
+        self.hologram_id = hologram_id
+        self.model_hash = model_hash
+        self.pose = pose
+        self.version = version
+        self.owner = ""
+        self.owner_kind: AgentKind | None = None
+        self.token = ""
+        #: an unconfirmed lease ends at this time; ``inf`` when confirmed or free
+        self.confirm_by = math.inf
+        self._state: HologramState | None = None
+
+    def state(self) -> HologramState:
+        s = self._state
+        if s is None:
+            s = self._state = HologramState(
+                self.hologram_id, self.model_hash, self.pose, self.owner, self.owner, self.version, False
+            )
+        return s
+
+    def row(self) -> Row:
+        return Row(self.hologram_id, self.model_hash, self.pose, self.version, self.owner, self.owner_kind, self.token)
+
+
+class _Window:
+    __slots__ = ("candidates", "settle_at")
+
+    def __init__(self, settle_at: float) -> None:
+        self.settle_at = settle_at
+        self.candidates: dict[str, Claim] = {}
+
+
+def check_token(token: str) -> str:
+    """A claim's token must be a ``live/<device>/<node>/<incarnation>`` key."""
+    try:
+        parsed = keys.parse(token)
+    except Exception:
+        parsed = None
+    if parsed is None or parsed.stream != "live":
+        raise CoordinatorError(f"field 'token': expected a live/<device>/<node>/<incarnation> key, got {token!r}")
+    return token
+
+
+class Coordinator:
+    """The hologram table. Not thread-safe: one adapter thread calls ``handle``."""
+
+    def __init__(self, config: CoordinatorConfig | None = None, now: float = 0.0) -> None:
+        self.config = config or CoordinatorConfig()
+        self._rows: dict[str, _Entry] = {}
+        self._windows: dict[str, _Window] = {}  # in settle order (constant window)
+        self._unconfirmed: list[tuple[float, str]] = []  # heap of (confirm_by, hologram id); stale ones skipped
+        self._by_token: dict[str, set[str]] = {}
+        self._alive: set[str] = set()
+        self._gone: dict[str, None] = {}
+        self._models: set[str] = set()
+        self._dirty: dict[str, None] = {}
+        self._version = 0
+        self._reserved = 0
+        self._last_flush = now
+        self._last_keepalive = now
+        self.counters: dict[str, int] = {}
+        self._dispatch: dict[type[Any], Callable[[Any, float], list[Effect]]] = {
+            Move: self._move,
+            Claim: self._claim,
+            Release: self._release,
+            Spawn: self._spawn,
+            Remove: self._remove,
+            TokenSeen: self._token_seen,
+            TokenGone: self._token_gone,
+            ModelAdded: self._model_added,
+            Tick: self._tick,
+        }
+
+    # ------------------------------------------------------------------ restore and reads
+
+    @classmethod
+    def restore(
+        cls,
+        rows: Iterable[Row],
+        reserved: int,
+        models: Iterable[str],
+        now: float,
+        config: CoordinatorConfig | None = None,
+    ) -> Coordinator:
+        """A coordinator resuming a journal: every row back, every ownership kept
+        as an unconfirmed lease (confirmed when its token is seen within
+        ``restart_grace_s``), versions resuming above ``reserved``."""
+        self = cls(config, now)
+        self._models.update(models)
+        top = reserved
+        for r in rows:
+            e = _Entry(r.hologram_id, r.model_hash, r.pose, r.version)
+            top = max(top, r.version)
+            if r.owner:
+                e.owner, e.owner_kind, e.token = r.owner, r.owner_kind, r.token
+                self._index_token(e)
+                e.confirm_by = now + self.config.restart_grace_s
+                self._unconfirmed.append((e.confirm_by, e.hologram_id))
+            self._rows[r.hologram_id] = e
+        heapq.heapify(self._unconfirmed)
+        self._version = self._reserved = top
+        return self
+
+    def states(self) -> list[HologramState]:
+        return [e.state() for e in self._rows.values()]
+
+    def state(self, hologram_id: str) -> HologramState | None:
+        e = self._rows.get(hologram_id)
+        return e.state() if e is not None else None
+
+    def owner(self, hologram_id: str) -> str:
+        e = self._rows.get(hologram_id)
+        return e.owner if e is not None else ""
+
+    def rows(self) -> list[Row]:
+        return [e.row() for e in self._rows.values()]
+
+    def knows_model(self, model_hash: str) -> bool:
+        return model_hash in self._models
+
+    def pending(self, hologram_id: str) -> list[str]:
+        """Candidates of the open window of ``hologram_id`` (agent ids)."""
+        w = self._windows.get(hologram_id)
+        return list(w.candidates) if w is not None else []
+
+    @property
+    def version(self) -> int:
+        return self._version
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    # ------------------------------------------------------------------ the entry point
+
+    def handle(self, event: Event, now: float) -> list[Effect]:
+        """Apply ``event`` at time ``now``; the effects to run, in order."""
+        out: list[Effect] = []
+        if self._windows or self._unconfirmed:
+            self._expire(now, out)
+        try:
+            fn = self._dispatch[type(event)]
+        except KeyError:
+            raise CoordinatorError(f"unknown event {type(event).__name__}") from None
+        produced = fn(event, now)
+        if out:
+            out.extend(produced)
+            return out
+        return produced
+
+    # ------------------------------------------------------------------ helpers
+
+    def _count(self, name: str) -> None:
+        self.counters[name] = self.counters.get(name, 0) + 1
+
+    def _next_version(self, out: list[Effect]) -> int:
+        v = self._version + 1
+        if v > self._reserved:
+            self._reserved = v + self.config.version_block - 1
+            out.append(JournalVersions(self._reserved))
+        self._version = v
+        return v
+
+    def _index_token(self, e: _Entry) -> None:
+        self._by_token.setdefault(e.token, set()).add(e.hologram_id)
+
+    def _unindex_token(self, e: _Entry) -> None:
+        held = self._by_token.get(e.token)
+        if held is not None:
+            held.discard(e.hologram_id)
+            if not held:
+                del self._by_token[e.token]
+
+    def _touch(self, e: _Entry, out: list[Effect]) -> None:
+        e.version = self._next_version(out)
+        e._state = None
+
+    def _expire(self, now: float, out: list[Effect]) -> None:
+        while self._windows:
+            hid, w = next(iter(self._windows.items()))
+            if w.settle_at > now:
+                break
+            del self._windows[hid]
+            self._settle(hid, w, now, out)
+        while self._unconfirmed:
+            deadline, hid = self._unconfirmed[0]
+            if deadline > now:
+                break
+            heapq.heappop(self._unconfirmed)
+            e = self._rows.get(hid)
+            if e is not None and e.owner and e.confirm_by == deadline:
+                self._count("leases_unconfirmed")
+                self._free(e, None, "lease_unconfirmed", out)
+
+    def _settle(self, hid: str, w: _Window, now: float, out: list[Effect]) -> None:
+        e = self._rows.get(hid)
+        if e is None or e.owner or not w.candidates:
+            return
+        winner = min(w.candidates.values(), key=claim_rank)
+        self._grant(e, winner, now, out)
+        self.counters["claims_lost"] = self.counters.get("claims_lost", 0) + len(w.candidates) - 1
+
+    def _grant(self, e: _Entry, c: Claim, now: float, out: list[Effect]) -> None:
+        if e.token and e.token != c.token:
+            self._unindex_token(e)
+        e.owner, e.owner_kind = c.agent_id, c.agent_kind
+        if e.token != c.token:
+            e.token = c.token
+            self._index_token(e)
+        if c.token in self._alive:
+            e.confirm_by = math.inf
+        else:
+            e.confirm_by = now + self.config.token_grace_s
+            heapq.heappush(self._unconfirmed, (e.confirm_by, e.hologram_id))
+        self._touch(e, out)
+        self._dirty.pop(e.hologram_id, None)
+        out.append(JournalRow(e.row()))
+        out.append(OwnershipChanged(e.hologram_id, c.agent_id, True, e.version, c.token, e.pose, "granted"))
+        out.append(StatesChanged((e.state(),)))
+        self._count("grants")
+
+    def _free(self, e: _Entry, pose: Pose | None, reason: str, out: list[Effect]) -> None:
+        agent = e.owner
+        self._unindex_token(e)
+        e.owner, e.owner_kind, e.token, e.confirm_by = "", None, "", math.inf
+        if pose is not None:
+            e.pose = pose
+        self._touch(e, out)
+        self._dirty.pop(e.hologram_id, None)
+        out.append(JournalRow(e.row()))
+        out.append(OwnershipChanged(e.hologram_id, agent, False, e.version, "", e.pose, reason))
+        out.append(StatesChanged((e.state(),)))
+
+    # ------------------------------------------------------------------ handlers
+
+    def _move(self, ev: Move, now: float) -> list[Effect]:
+        e = self._rows.get(ev.hologram_id)
+        if e is None:
+            self._count("moves_unknown")
+            return []
+        if e.owner != ev.agent_id:
+            self._count("moves_refused")
+            return []
+        out: list[Effect] = []
+        e.pose = ev.pose
+        self._touch(e, out)
+        self._dirty[e.hologram_id] = None
+        out.append(StatesChanged((e.state(),)))
+        return out
+
+    def _claim(self, ev: Claim, now: float) -> list[Effect]:
+        self._count("claims")
+        e = self._rows.get(ev.hologram_id)
+        if e is None:
+            return self._refuse(ev, "", "unknown_hologram")
+        try:
+            check_token(ev.token)
+        except CoordinatorError:
+            return self._refuse(ev, e.owner, "bad_token")
+        if ev.token in self._gone:
+            return self._refuse(ev, e.owner, "token_gone")
+        out: list[Effect] = []
+        if e.owner:
+            if e.owner != ev.agent_id:
+                return self._refuse(ev, e.owner, "held")
+            if e.token != ev.token:  # the same agent, a new incarnation: the lease moves
+                self._grant(e, ev, now, out)
+            else:
+                self._count("grants_again")
+            out.append(
+                Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.GRANTED, e.owner, "", e.version, e.token))
+            )
+            return out
+        if self.config.claim_window_s <= 0:
+            self._grant(e, ev, now, out)
+            out.append(
+                Answer(
+                    ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.GRANTED, ev.agent_id, "", e.version, ev.token)
+                )
+            )
+            return out
+        w = self._windows.get(e.hologram_id)
+        if w is None:
+            w = self._windows[e.hologram_id] = _Window(now + self.config.claim_window_s)
+        w.candidates.setdefault(ev.agent_id, ev)
+        self._count("claims_pending")
+        return [
+            Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.PENDING, "", "window", 0, ev.token, w.settle_at))
+        ]
+
+    def _refuse(self, ev: Claim, owner: str, reason: str) -> list[Effect]:
+        self._count("refusals")
+        return [Answer(ClaimAnswer(ev.hologram_id, ev.agent_id, ClaimResult.REFUSED, owner, reason))]
+
+    def _release(self, ev: Release, now: float) -> list[Effect]:
+        e = self._rows.get(ev.hologram_id)
+        if e is None:
+            return [Answer(Ack(False, "unknown_hologram"))]
+        if e.owner != ev.agent_id:
+            w = self._windows.get(ev.hologram_id)
+            if w is not None and w.candidates.pop(ev.agent_id, None) is not None:
+                if not w.candidates:
+                    del self._windows[ev.hologram_id]
+                return [Answer(Ack(True, "withdrawn", e.version))]
+            self._count("releases_refused")
+            return [
+                Answer(Ack(False, f"not_holder (owner {e.owner!r})" if e.owner else "not_holder (free)", e.version))
+            ]
+        out: list[Effect] = []
+        self._free(e, ev.pose, ev.reason or "released", out)
+        out.append(Answer(Ack(True, "", e.version)))
+        self._count("releases")
+        return out
+
+    def _spawn(self, ev: Spawn, now: float) -> list[Effect]:
+        allowed = self.config.spawners
+        if allowed is not None and ev.agent_id not in allowed:
+            self._count("spawns_refused")
+            return [Answer(Ack(False, f"agent {ev.agent_id!r} may not spawn"))]
+        if ev.hologram_id in self._rows:
+            self._count("spawns_refused")
+            return [Answer(Ack(False, "exists", self._rows[ev.hologram_id].version))]
+        if ev.model_hash not in self._models:
+            self._count("spawns_refused")
+            return [Answer(Ack(False, f"unknown_model {ev.model_hash!r} (upload it first)"))]
+        out: list[Effect] = []
+        e = _Entry(ev.hologram_id, ev.model_hash, ev.pose, 0)
+        self._touch(e, out)
+        self._rows[e.hologram_id] = e
+        out.append(JournalRow(e.row()))
+        out.append(Spawned(e.hologram_id, e.model_hash))
+        out.append(StatesChanged((e.state(),)))
+        out.append(Answer(Ack(True, "", e.version)))
+        self._count("spawns")
+        return out
+
+    def _remove(self, ev: Remove, now: float) -> list[Effect]:
+        allowed = self.config.spawners
+        if allowed is not None and ev.agent_id not in allowed:
+            self._count("removes_refused")
+            return [Answer(Ack(False, f"agent {ev.agent_id!r} may not remove"))]
+        e = self._rows.get(ev.hologram_id)
+        if e is None:
+            return [Answer(Ack(False, "unknown_hologram"))]
+        if e.owner and e.owner != ev.agent_id:
+            self._count("removes_refused")
+            return [Answer(Ack(False, f"held by {e.owner!r}", e.version))]
+        out: list[Effect] = []
+        if e.owner:
+            self._free(e, None, "removed", out)
+        self._windows.pop(e.hologram_id, None)
+        self._dirty.pop(e.hologram_id, None)
+        del self._rows[e.hologram_id]
+        v = self._next_version(out)
+        out.append(JournalRemove(e.hologram_id, v))
+        out.append(StatesChanged((HologramState(e.hologram_id, e.model_hash, e.pose, "", "", v, True),)))
+        out.append(Answer(Ack(True, "", v)))
+        self._count("removes")
+        return out
+
+    def _token_seen(self, ev: TokenSeen, now: float) -> list[Effect]:
+        self._alive.add(ev.token)
+        for hid in self._by_token.get(ev.token, ()):
+            e = self._rows[hid]
+            e.confirm_by = math.inf
+        return []
+
+    def _token_gone(self, ev: TokenGone, now: float) -> list[Effect]:
+        self._alive.discard(ev.token)
+        self._gone[ev.token] = None
+        if len(self._gone) > self.config.gone_memory:
+            del self._gone[next(iter(self._gone))]
+        for w in self._windows.values():
+            for agent, c in list(w.candidates.items()):
+                if c.token == ev.token:
+                    del w.candidates[agent]
+        out: list[Effect] = []
+        for hid in sorted(self._by_token.get(ev.token, ())):
+            self._count("leases_ended")
+            self._free(self._rows[hid], None, "lease_ended", out)
+        return out
+
+    def _model_added(self, ev: ModelAdded, now: float) -> list[Effect]:
+        self._models.add(ev.model_hash)
+        return []
+
+    def _tick(self, ev: Tick, now: float) -> list[Effect]:
+        out: list[Effect] = []
+        if self._dirty and now - self._last_flush >= self.config.flush_interval_s:
+            rows = self._rows
+            out.append(FlushPoses(tuple((h, rows[h].pose, rows[h].version) for h in self._dirty)))
+            self._dirty = {}
+            self._last_flush = now
+        elif not self._dirty:
+            self._last_flush = now
+        if now - self._last_keepalive >= self.config.keepalive_s:
+            out.append(KeepAlive(tuple(self.states())))
+            self._last_keepalive = now
+        return out

@@ -1,0 +1,226 @@
+"""Events into the coordinator core and effects out of it.
+
+The coordinator is a sans-I/O state machine (see :mod:`sarw_edge.coordinator.core`):
+``handle(event, now) -> list[Effect]``. Events are what the network and the
+clock tell it; effects are what the adapter must do, **in list order**:
+
+* ``Journal*`` effects must be durable before any later effect of the same list
+  runs (they precede every acknowledgement and every publication they back);
+* :class:`Answer` is the reply to the request being handled (every request
+  event gets exactly one);
+* :class:`StatesChanged`, :class:`OwnershipChanged`, :class:`Spawned` and
+  :class:`KeepAlive` are publications;
+* :class:`FlushPoses` is the coalesced pose journal (at least every
+  ``flush_interval_s``).
+
+All poses are ``T_map_hologram``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+from sarw_edge.protocol.frames import AgentKind, HologramState, Pose
+
+# --------------------------------------------------------------------------- events
+
+
+@dataclass(frozen=True, slots=True)
+class Spawn:
+    hologram_id: str
+    agent_id: str
+    model_hash: str
+    pose: Pose
+
+
+@dataclass(frozen=True, slots=True)
+class Remove:
+    hologram_id: str
+    agent_id: str
+
+
+@dataclass(frozen=True, slots=True)
+class Claim:
+    """``token`` is the claimant's liveliness key; ``stamp`` its claim's header stamp."""
+
+    hologram_id: str
+    agent_id: str
+    agent_kind: AgentKind
+    token: str
+    stamp: float = 0.0
+    priority: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Release:
+    """Put down at ``pose`` when given, else where it is. A candidate of an open
+    claim window that releases withdraws its claim."""
+
+    hologram_id: str
+    agent_id: str
+    pose: Pose | None = None
+    reason: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class Move:
+    hologram_id: str
+    agent_id: str
+    pose: Pose
+
+
+@dataclass(frozen=True, slots=True)
+class TokenSeen:
+    token: str
+
+
+@dataclass(frozen=True, slots=True)
+class TokenGone:
+    token: str
+
+
+@dataclass(frozen=True, slots=True)
+class ModelAdded:
+    """The adapter stored the bytes of a model: spawns may now name its hash."""
+
+    model_hash: str
+
+
+@dataclass(frozen=True, slots=True)
+class Tick:
+    """Time passes: settle claim windows, end unconfirmed leases, flush, keep alive."""
+
+
+Event = Spawn | Remove | Claim | Release | Move | TokenSeen | TokenGone | ModelAdded | Tick
+
+# --------------------------------------------------------------------------- effects
+
+
+class ClaimResult(StrEnum):
+    GRANTED = "granted"
+    REFUSED = "refused"
+    #: the claim joined an open window; the decision comes at ``settle_at`` (as an
+    #: ownership event, or as the answer to a claim sent again after it)
+    PENDING = "pending"
+
+
+@dataclass(frozen=True, slots=True)
+class ClaimAnswer:
+    """Answer to a :class:`Claim`. ``owner`` is the holder (the winner) when
+    refused; ``version`` the hologram's version when granted."""
+
+    hologram_id: str
+    agent_id: str
+    result: ClaimResult
+    owner: str = ""
+    reason: str = ""
+    version: int = 0
+    token: str = ""
+    settle_at: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """Answer to a :class:`Spawn`, :class:`Remove` or :class:`Release`."""
+
+    ok: bool
+    reason: str = ""
+    version: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Answer:
+    reply: ClaimAnswer | Ack
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """A durable row: what the journal keeps of one hologram."""
+
+    hologram_id: str
+    model_hash: str
+    pose: Pose
+    version: int
+    owner: str = ""
+    owner_kind: AgentKind | None = None
+    token: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class JournalRow:
+    """Write the whole row (spawn or ownership change). Durable before the ack."""
+
+    row: Row
+
+
+@dataclass(frozen=True, slots=True)
+class JournalRemove:
+    hologram_id: str
+    version: int
+
+
+@dataclass(frozen=True, slots=True)
+class JournalVersions:
+    """Versions up to ``reserved`` may be handed out; after a restart the
+    counter resumes there, so versions only grow."""
+
+    reserved: int
+
+
+@dataclass(frozen=True, slots=True)
+class FlushPoses:
+    """Coalesced poses: ``(hologram_id, pose, version)`` of every hologram moved
+    since the last flush."""
+
+    poses: tuple[tuple[str, Pose, int], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class StatesChanged:
+    states: tuple[HologramState, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class OwnershipChanged:
+    """A grant (``granted``) or a release of ``hologram_id`` by or to ``agent_id``.
+    ``reason`` of a release: ``"released"``, ``"lease_ended"``,
+    ``"lease_unconfirmed"``, ``"removed"``."""
+
+    hologram_id: str
+    agent_id: str
+    granted: bool
+    version: int
+    token: str = ""
+    pose: Pose | None = None
+    reason: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class Spawned:
+    """A hologram appeared: the adapter announces its model."""
+
+    hologram_id: str
+    model_hash: str
+
+
+@dataclass(frozen=True, slots=True)
+class KeepAlive:
+    """The whole table, at the keep-alive rate."""
+
+    states: tuple[HologramState, ...]
+
+
+Effect = (
+    Answer
+    | JournalRow
+    | JournalRemove
+    | JournalVersions
+    | FlushPoses
+    | StatesChanged
+    | OwnershipChanged
+    | Spawned
+    | KeepAlive
+)
+
+JOURNAL_EFFECTS = (JournalRow, JournalRemove, JournalVersions, FlushPoses)
