@@ -1,0 +1,38 @@
+"""The only file I/O of the holograms package: read bytes, hand them to the pure loader."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from sarw_edge.errors import ModelError
+from sarw_edge.holograms.game import GAME_MESHES
+from sarw_edge.holograms.model import DEFAULT_MODEL_LIMITS, HologramModel, ModelLimits, load_model
+
+#: where the checked-in model files live (package data)
+MODELS_DIR = "data/models"
+
+
+def read_model_file(path: str | Path, limits: ModelLimits = DEFAULT_MODEL_LIMITS) -> HologramModel:
+    """Load a model file; the format comes from the suffix (``.glb``, ``.obj``, ``.ply``, ``.stl``)."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as err:
+        raise ModelError(f"model file {str(p)!r}: cannot read: {err.strerror}", field="path") from err
+    return load_model(data, p.suffix.lstrip("."), name=p.stem, limits=limits)
+
+
+def game_model_bytes(name: str) -> bytes:
+    """The checked-in GLB bytes of the game model ``name`` (see :data:`GAME_MESHES`)."""
+    if name not in GAME_MESHES:
+        raise ModelError(f"game model {name!r}: unknown (known: {', '.join(GAME_MESHES)})", field="name")
+    try:
+        return resources.files("sarw_edge").joinpath(f"{MODELS_DIR}/{name}.glb").read_bytes()
+    except (OSError, ModuleNotFoundError) as err:
+        raise ModelError(f"game model {name!r}: file missing (run tools/make_models.py)", field="name") from err
+
+
+def load_game_models() -> dict[str, HologramModel]:
+    """Every game model, from the checked-in files, by name."""
+    return {name: load_model(game_model_bytes(name), "glb", name=name) for name in GAME_MESHES}
