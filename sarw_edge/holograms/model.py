@@ -95,7 +95,7 @@ class HologramModel:
             if not dens > 0.0:
                 raise ModelError(f"density: expected > 0 samples per m^2, got {dens}", field="density")
             key = ("density", dens)
-            n = int(round(self.area * dens))
+            n = round(self.area * dens)
         n = max(self.limits.min_samples, min(self.limits.max_samples, n))
         cached = self._samples.get(key)
         if cached is None:
