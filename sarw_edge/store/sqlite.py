@@ -1,0 +1,189 @@
+"""The coordinator's durable state: one SQLite file in WAL mode.
+
+Tables::
+
+    holograms(hologram_id PK, model_hash, px, py, pz, qx, qy, qz, qw, version,
+              owner, owner_kind, token)        one row per live hologram (map frame)
+    models(model_hash PK, format, name, data)  model bytes by content hash
+    meta(key PK, value)                        "versions_reserved"
+
+:meth:`Store.write` takes the journal effects of one coordinator step and
+commits them in one transaction before it returns, so the adapter can
+acknowledge what they back. WAL with ``synchronous=NORMAL`` (the default) is
+durable across a killed process (SIGKILL): committed pages are in the WAL
+file, which the next open replays; only a power loss can lose the last
+commits. ``synchronous="full"`` syncs the WAL on every commit (power-loss
+safe, slower).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sqlite3
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from sarw_edge.coordinator.events import (
+    Effect,
+    FlushPoses,
+    JournalRemove,
+    JournalRow,
+    JournalVersions,
+    Row,
+)
+from sarw_edge.errors import ConfigError, CoordinatorError
+from sarw_edge.protocol.frames import AgentKind, Pose
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS holograms (
+    hologram_id TEXT PRIMARY KEY,
+    model_hash TEXT NOT NULL,
+    px REAL NOT NULL, py REAL NOT NULL, pz REAL NOT NULL,
+    qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL, qw REAL NOT NULL,
+    version INTEGER NOT NULL,
+    owner TEXT NOT NULL DEFAULT '',
+    owner_kind TEXT NOT NULL DEFAULT '',
+    token TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE IF NOT EXISTS models (
+    model_hash TEXT PRIMARY KEY,
+    format TEXT NOT NULL,
+    name TEXT NOT NULL DEFAULT '',
+    data BLOB NOT NULL
+);
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);
+"""
+
+_UPSERT = (
+    "INSERT OR REPLACE INTO holograms "
+    "(hologram_id, model_hash, px, py, pz, qx, qy, qz, qw, version, owner, owner_kind, token) "
+    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+)
+_POSE = "UPDATE holograms SET px=?, py=?, pz=?, qx=?, qy=?, qz=?, qw=?, version=? WHERE hologram_id=?"
+
+
+@dataclass(frozen=True)
+class Journal:
+    """What a store holds at open: the table, the version reservation, the model hashes."""
+
+    rows: list[Row]
+    reserved: int
+    models: list[str]
+
+
+@dataclass(frozen=True)
+class StoredModel:
+    model_hash: str
+    format: str
+    name: str
+    data: bytes
+
+
+def _row_values(r: Row) -> tuple[object, ...]:
+    p, q = r.pose.position, r.pose.orientation
+    kind = r.owner_kind.value if r.owner_kind is not None else ""
+    return (r.hologram_id, r.model_hash, *p, *q, r.version, r.owner, kind, r.token)
+
+
+class Store:
+    """SQLite journal of one coordinator. ``path`` ``":memory:"`` keeps nothing."""
+
+    def __init__(self, path: str | Path, synchronous: str = "normal") -> None:
+        sync = synchronous.upper()
+        if sync not in ("NORMAL", "FULL"):
+            raise ConfigError(f"synchronous: expected 'normal' or 'full', got {synchronous!r}", field="synchronous")
+        self.path = str(path)
+        if self.path != ":memory:":
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute(f"PRAGMA synchronous={sync}")
+            self._db.executescript(_SCHEMA)
+        except sqlite3.Error as err:
+            raise ConfigError(f"db {self.path!r}: cannot open: {err}", field="db") from err
+        self.commits = 0
+
+    # ------------------------------------------------------------------ reads
+
+    def load(self) -> Journal:
+        rows = []
+        for hid, mh, px, py, pz, qx, qy, qz, qw, ver, owner, kind, token in self._db.execute(
+            "SELECT hologram_id, model_hash, px, py, pz, qx, qy, qz, qw, version, owner, owner_kind, token "
+            "FROM holograms ORDER BY hologram_id"
+        ):
+            rows.append(
+                Row(
+                    hid,
+                    mh,
+                    Pose((px, py, pz), (qx, qy, qz, qw)),
+                    int(ver),
+                    owner,
+                    AgentKind(kind) if kind else None,
+                    token,
+                )
+            )
+        got = self._db.execute("SELECT value FROM meta WHERE key='versions_reserved'").fetchone()
+        models = [m for (m,) in self._db.execute("SELECT model_hash FROM models ORDER BY model_hash")]
+        return Journal(rows, int(got[0]) if got else 0, models)
+
+    def model(self, model_hash: str) -> StoredModel | None:
+        got = self._db.execute("SELECT format, name, data FROM models WHERE model_hash=?", (model_hash,)).fetchone()
+        if got is None:
+            return None
+        return StoredModel(model_hash, got[0], got[1], bytes(got[2]))
+
+    # ------------------------------------------------------------------ writes
+
+    def put_model(self, model_hash: str, fmt: str, data: bytes, name: str = "") -> None:
+        """Store a model's bytes (committed on return); the caller checked the hash."""
+        self._run(
+            lambda db: db.execute(
+                "INSERT OR IGNORE INTO models (model_hash, format, name, data) VALUES (?, ?, ?, ?)",
+                (model_hash, fmt, name, sqlite3.Binary(data)),
+            )
+        )
+
+    def write(self, effects: Iterable[Effect]) -> int:
+        """Commit the journal effects among ``effects`` in one transaction;
+        returns how many were written. Others are ignored."""
+        ops: list[Effect] = [
+            e for e in effects if isinstance(e, (JournalRow, JournalRemove, JournalVersions, FlushPoses))
+        ]
+        if not ops:
+            return 0
+
+        def apply(db: sqlite3.Connection) -> None:
+            for e in ops:
+                if isinstance(e, JournalRow):
+                    db.execute(_UPSERT, _row_values(e.row))
+                elif isinstance(e, FlushPoses):
+                    db.executemany(_POSE, [(*p.position, *p.orientation, v, h) for h, p, v in e.poses])
+                elif isinstance(e, JournalRemove):
+                    db.execute("DELETE FROM holograms WHERE hologram_id=?", (e.hologram_id,))
+                elif isinstance(e, JournalVersions):
+                    db.execute(
+                        "INSERT OR REPLACE INTO meta (key, value) VALUES ('versions_reserved', ?)", (e.reserved,)
+                    )
+
+        self._run(apply)
+        return len(ops)
+
+    def _run(self, fn: Callable[[sqlite3.Connection], object]) -> None:
+        db = self._db
+        try:
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                fn(db)
+            except BaseException:
+                db.execute("ROLLBACK")
+                raise
+            db.execute("COMMIT")
+        except sqlite3.Error as err:
+            raise CoordinatorError(f"journal {self.path!r}: write failed: {err}", field="db", cause="journal") from err
+        self.commits += 1
+
+    def close(self) -> None:
+        with contextlib.suppress(sqlite3.Error):
+            self._db.close()
