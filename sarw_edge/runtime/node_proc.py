@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -78,9 +79,20 @@ def build_node(args: NodeSpecArgs, bus: Any) -> Node[Any]:
     return cls(ctx, params)
 
 
-def _watch_finished(node: Node[Any], stop: threading.Event) -> None:
+#: set by ``sarw-edge up`` in its children: a node whose supervisor vanished stops
+ENV_SUPERVISOR = "SARW_SUPERVISOR_PID"
+
+
+def _watch(node: Node[Any], stop: threading.Event) -> None:
+    """Stop when the node sets ``finished``, or when the supervisor that
+    started this process is gone (it was killed: no one else would stop us)."""
+    parent = os.environ.get(ENV_SUPERVISOR, "")
+    log = logging.getLogger("sarw_edge.node")
     while not stop.wait(0.05):
         if getattr(node, "finished", False):
+            stop.set()
+        elif parent.isdigit() and os.getppid() != int(parent):
+            log.warning("supervisor %s is gone: stopping", parent)
             stop.set()
 
 
@@ -110,7 +122,7 @@ def run_node_process(args: NodeSpecArgs, settings: Any) -> int:
         return EXIT_CONFIG if isinstance(err, ConfigError) else EXIT_CRASH
     try:
         node = build_node(args, bus)
-        watcher = threading.Thread(target=_watch_finished, args=(node, stop), daemon=True)
+        watcher = threading.Thread(target=_watch, args=(node, stop), daemon=True)
         watcher.start()
         log.info("%s %s/%s incarnation %s running", args.kind, args.device_id, args.node_id, node.ctx.incarnation)
         run_node(node, stop)

@@ -1,0 +1,415 @@
+"""Device files: what runs on one device, loaded strictly.
+
+A device file (YAML; see ``deploy/README.md``)::
+
+    workspace: lab                 # the workspace id (keys sarw/<workspace>/...)
+    device: robot1                 # this device's id
+    zenoh:                         # the device's own session (optional)
+      mode: router                 # router | peer | client
+      listen: [tcp/127.0.0.1:7447] # its nodes connect to the first one
+      connect: []                  # other devices' endpoints
+      multicast_scouting: false
+      config: null                 # a zenoh JSON5 file, relative to this file
+      cfg: []                      # ["KEY:VALUE", ...] applied last
+      node_mode: client            # how node processes join: client | peer
+    supervisor:                    # optional
+      backoff_initial_s: 0.5       # first restart delay, doubled per crash
+      backoff_max_s: 10.0
+      grace_s: 3.0                 # SIGTERM -> SIGKILL
+    nodes:
+      - id: e1
+        kind: echo
+        params: {rate_hz: 10}      # checked against the kind's Params
+        replicas: 1                # n > 1 runs e1-0 .. e1-<n-1>
+        restart: always            # always | on-failure | never
+        stop_device_on_exit: false # exit 0 of this node stops the device
+        env: {}
+        health_hz: 1.0
+        seed: 0
+
+Every mistake -- an unknown key, a wrong type, a missing field, an unknown
+node kind, a duplicate id, a bad parameter -- raises
+:class:`~sarw_edge.errors.ConfigError` whose message starts ``FILE:LINE:
+FIELD:`` (lines come from the composed YAML nodes' marks).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sarw_edge.errors import ConfigError, SarwError
+from sarw_edge.protocol import keys
+
+RESTART = ("always", "on-failure", "never")
+_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/(.+)$")
+
+
+@dataclass(frozen=True)
+class ZenohSection:
+    """The device's own session and how its nodes join it."""
+
+    mode: str = "router"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    config: str | None = None
+    cfg: tuple[str, ...] = ()
+    node_mode: str = "client"
+
+
+@dataclass(frozen=True)
+class SupervisorSection:
+    backoff_initial_s: float = 0.5
+    backoff_max_s: float = 10.0
+    grace_s: float = 3.0
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node process of a device (replicas already expanded)."""
+
+    id: str
+    kind: str
+    params: dict[str, Any] = field(default_factory=dict)
+    restart: str = "always"
+    stop_device_on_exit: bool = False
+    env: dict[str, str] = field(default_factory=dict)
+    health_hz: float = 1.0
+    seed: int = 0
+    #: where in the file it was declared, for messages
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class DeviceFile:
+    path: str
+    workspace: str
+    device: str
+    zenoh: ZenohSection
+    supervisor: SupervisorSection
+    nodes: tuple[NodeSpec, ...]
+
+    @property
+    def node_endpoint(self) -> str:
+        """The endpoint node processes connect to: the first ``listen`` one,
+        with an any-address replaced by loopback."""
+        ep = self.zenoh.listen[0]
+        proto, _, rest = ep.partition("/")
+        host, _, port = rest.rpartition(":")
+        if host in ("0.0.0.0", "[::]", "::", ""):
+            host = "127.0.0.1"
+        return f"{proto}/{host}:{port}"
+
+    def summary(self) -> str:
+        z = self.zenoh
+        lines = [
+            f"{self.path}: ok",
+            f"  workspace {self.workspace}, device {self.device}",
+            f"  zenoh {z.mode} listening on {', '.join(z.listen)}"
+            + (f", connecting to {', '.join(z.connect)}" if z.connect else "")
+            + f"; nodes join as {z.node_mode} via {self.node_endpoint}",
+            f"  {len(self.nodes)} node process(es):",
+        ]
+        for n in self.nodes:
+            extra = " stop_device_on_exit" if n.stop_device_on_exit else ""
+            lines.append(f"    {n.id:<20} {n.kind:<16} restart {n.restart}{extra} params {n.params}")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- YAML with lines
+
+
+class _Located:
+    """The file's values, and the line of every dotted path (``nodes[0].params``)."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.lines: dict[str, int] = {}
+
+    def line_of(self, where: str) -> int:
+        w = where
+        while w:
+            if w in self.lines:
+                return self.lines[w]
+            cut = max(w.rfind("."), w.rfind("["))
+            w = w[:cut] if cut > 0 else ""
+        return self.lines.get("", 1)
+
+    def error(self, where: str, msg: str) -> ConfigError:
+        return ConfigError(f"{self.path}:{self.line_of(where)}: {where or '<file>'}: {msg}", field=where or None)
+
+
+def _compose(text: str, loc: _Located) -> Any:
+    loader = yaml.SafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            raise loc.error("", "the file is empty: expected a mapping with workspace, device and nodes")
+        return _plain(loader, root, "", loc)
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        line = mark.line + 1 if mark is not None else 1
+        raise ConfigError(f"{loc.path}:{line}: not valid YAML: {err.problem or err}", field=None) from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{loc.path}: not valid YAML: {err}") from None
+    finally:
+        loader.dispose()
+
+
+def _plain(loader: yaml.SafeLoader, node: yaml.Node, where: str, loc: _Located) -> Any:
+    loc.lines.setdefault(where, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        out: dict[Any, Any] = {}
+        for knode, vnode in node.value:
+            k = loader.construct_object(knode, deep=True)
+            if not isinstance(k, str):
+                loc.lines[where + ".<key>"] = knode.start_mark.line + 1
+                raise loc.error(where + ".<key>", f"keys must be strings, got {k!r}")
+            sub = f"{where}.{k}" if where else k
+            if k in out:
+                loc.lines[sub] = knode.start_mark.line + 1
+                raise loc.error(sub, "duplicate key")
+            loc.lines[sub] = knode.start_mark.line + 1
+            out[k] = _plain(loader, vnode, sub, loc)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_plain(loader, v, f"{where}[{i}]", loc) for i, v in enumerate(node.value)]
+    return loader.construct_object(node, deep=True)
+
+
+# --------------------------------------------------------------------------- checking
+
+
+class _Section:
+    """Strict reads from one mapping of the file."""
+
+    def __init__(self, loc: _Located, data: Any, where: str, known: tuple[str, ...]) -> None:
+        self.loc = loc
+        self.where = where
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise loc.error(where, f"expected a mapping, got {_tname(data)}")
+        unknown = [k for k in data if k not in known]
+        if unknown:
+            raise loc.error(self._at(unknown[0]), f"unknown key {unknown[0]!r} (known: {', '.join(known)})")
+        self.data = data
+
+    def _at(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def get(self, key: str, check: Callable[[Any, str], Any], default: Any = ..., *, required: bool = False) -> Any:
+        if key not in self.data or (self.data[key] is None and not required and default is not ...):
+            if required or default is ...:
+                raise self.loc.error(self.where, f"required field {key!r} missing")
+            return default
+        return check(self.data[key], self._at(key))
+
+
+def _tname(v: Any) -> str:
+    return "null" if v is None else type(v).__name__
+
+
+def _checker(loc: _Located) -> dict[str, Callable[[Any, str], Any]]:
+    def string(v: Any, w: str) -> str:
+        if type(v) is not str:
+            raise loc.error(w, f"expected a string, got {_tname(v)} {v!r}")
+        return v
+
+    def ident(v: Any, w: str) -> str:
+        s = string(v, w)
+        try:
+            keys.check_id(s, w)
+        except SarwError as err:
+            raise loc.error(w, err.message) from None
+        return s
+
+    def boolean(v: Any, w: str) -> bool:
+        if type(v) is not bool:
+            raise loc.error(w, f"expected true or false, got {_tname(v)} {v!r}")
+        return v
+
+    def number(v: Any, w: str) -> float:
+        if type(v) not in (int, float) or v != v or v < 0:
+            raise loc.error(w, f"expected a number >= 0, got {_tname(v)} {v!r}")
+        return float(v)
+
+    def positive_int(v: Any, w: str) -> int:
+        if type(v) is not int or v < 1:
+            raise loc.error(w, f"expected an integer >= 1, got {_tname(v)} {v!r}")
+        return v
+
+    def integer(v: Any, w: str) -> int:
+        if type(v) is not int:
+            raise loc.error(w, f"expected an integer, got {_tname(v)} {v!r}")
+        return v
+
+    def strings(v: Any, w: str) -> tuple[str, ...]:
+        if not isinstance(v, list):
+            raise loc.error(w, f"expected a list of strings, got {_tname(v)}")
+        return tuple(string(x, f"{w}[{i}]") for i, x in enumerate(v))
+
+    def endpoints(v: Any, w: str) -> tuple[str, ...]:
+        out = strings(v, w)
+        for i, ep in enumerate(out):
+            m = _ENDPOINT.match(ep)
+            if not m or ":" not in m.group(2):
+                raise loc.error(f"{w}[{i}]", f"expected an endpoint like tcp/127.0.0.1:7447, got {ep!r}")
+        return out
+
+    def env(v: Any, w: str) -> dict[str, str]:
+        if not isinstance(v, dict):
+            raise loc.error(w, f"expected a mapping of strings, got {_tname(v)}")
+        return {k: string(x, f"{w}.{k}") for k, x in v.items()}
+
+    def mapping(v: Any, w: str) -> dict[str, Any]:
+        if not isinstance(v, dict):
+            raise loc.error(w, f"expected a mapping, got {_tname(v)}")
+        return v
+
+    def cfg(v: Any, w: str) -> tuple[str, ...]:
+        out = strings(v, w)
+        for i, c in enumerate(out):
+            if ":" not in c:
+                raise loc.error(f"{w}[{i}]", f"expected KEY:VALUE, got {c!r}")
+        return out
+
+    return {
+        "string": string,
+        "ident": ident,
+        "bool": boolean,
+        "number": number,
+        "positive_int": positive_int,
+        "int": integer,
+        "endpoints": endpoints,
+        "env": env,
+        "mapping": mapping,
+        "cfg": cfg,
+    }
+
+
+def _one_of(loc: _Located, choices: tuple[str, ...]) -> Callable[[Any, str], str]:
+    def check(v: Any, w: str) -> str:
+        if v not in choices:
+            raise loc.error(w, f"expected one of {', '.join(choices)}, got {v!r}")
+        return str(v)
+
+    return check
+
+
+def _default_replicas(kind: str) -> int:
+    return (os.cpu_count() or 1) if kind == "vpt-worker" else 1
+
+
+def parse_device(text: str, path: str = "<string>", base_dir: str | None = None) -> DeviceFile:
+    """Check a device file's text; ``path`` names it in errors."""
+    loc = _Located(path)
+    data = _compose(text, loc)
+    c = _checker(loc)
+    top = _Section(loc, data, "", ("workspace", "device", "zenoh", "supervisor", "nodes"))
+    workspace = top.get("workspace", c["ident"], required=True)
+    device = top.get("device", c["ident"], required=True)
+
+    z = _Section(
+        loc,
+        top.data.get("zenoh"),
+        "zenoh",
+        ("mode", "listen", "connect", "multicast_scouting", "config", "cfg", "node_mode"),
+    )
+    d = ZenohSection()
+    config = z.get("config", c["string"], None)
+    if config is not None and base_dir is not None and not os.path.isabs(config):
+        config = os.path.join(base_dir, config)
+    zenoh = ZenohSection(
+        mode=z.get("mode", _one_of(loc, ("router", "peer", "client")), d.mode),
+        listen=z.get("listen", c["endpoints"], d.listen),
+        connect=z.get("connect", c["endpoints"], d.connect),
+        multicast_scouting=z.get("multicast_scouting", c["bool"], d.multicast_scouting),
+        config=config,
+        cfg=z.get("cfg", c["cfg"], d.cfg),
+        node_mode=z.get("node_mode", _one_of(loc, ("client", "peer")), d.node_mode),
+    )
+    if not zenoh.listen:
+        raise loc.error("zenoh.listen", "expected at least one endpoint: the device's nodes connect to the first")
+    if zenoh.listen[0].rpartition(":")[2] == "0":
+        raise loc.error("zenoh.listen[0]", "port 0 is not allowed: the nodes must know which port to connect to")
+
+    s = _Section(loc, top.data.get("supervisor"), "supervisor", ("backoff_initial_s", "backoff_max_s", "grace_s"))
+    ds = SupervisorSection()
+    sup = SupervisorSection(
+        backoff_initial_s=s.get("backoff_initial_s", c["number"], ds.backoff_initial_s),
+        backoff_max_s=s.get("backoff_max_s", c["number"], ds.backoff_max_s),
+        grace_s=s.get("grace_s", c["number"], ds.grace_s),
+    )
+
+    raw_nodes = top.get("nodes", lambda v, w: v, required=True)
+    if not isinstance(raw_nodes, list):
+        raise loc.error("nodes", f"expected a list of nodes, got {_tname(raw_nodes)}")
+    nodes: list[NodeSpec] = []
+    seen: dict[str, str] = {}
+    for i, raw in enumerate(raw_nodes):
+        for spec in _node(loc, c, raw, f"nodes[{i}]"):
+            if spec.id in seen:
+                raise loc.error(f"nodes[{i}].id", f"duplicate node id {spec.id!r} (also at {seen[spec.id]})")
+            seen[spec.id] = f"line {spec.line}"
+            nodes.append(spec)
+    return DeviceFile(path, workspace, device, zenoh, sup, tuple(nodes))
+
+
+def _node(loc: _Located, c: dict[str, Callable[[Any, str], Any]], raw: Any, where: str) -> list[NodeSpec]:
+    from sarw_edge.node.params import parse_params
+    from sarw_edge.nodes import node_class
+
+    n = _Section(
+        loc,
+        raw,
+        where,
+        ("id", "kind", "params", "replicas", "restart", "stop_device_on_exit", "env", "health_hz", "seed"),
+    )
+    node_id = n.get("id", c["ident"], required=True)
+    kind = n.get("kind", c["string"], required=True)
+    try:
+        cls = node_class(kind)
+    except ConfigError as err:
+        raise loc.error(f"{where}.kind", err.message) from None
+    except Exception as err:  # a node module that fails to import
+        raise loc.error(f"{where}.kind", f"node kind {kind!r} failed to load: {type(err).__name__}: {err}") from None
+    params = n.get("params", c["mapping"], {})
+    try:
+        parse_params(cls.Params, params, f"{where}.params")
+    except ConfigError as err:
+        raise loc.error(err.field or f"{where}.params", err.message.partition(": ")[2] or err.message) from None
+    replicas = n.get("replicas", c["positive_int"], _default_replicas(kind))
+    health_hz = n.get("health_hz", c["number"], 1.0)
+    if health_hz <= 0:
+        raise loc.error(f"{where}.health_hz", f"expected a number > 0, got {health_hz}")
+    common: dict[str, Any] = dict(
+        kind=kind,
+        params=params,
+        restart=n.get("restart", _one_of(loc, RESTART), "always"),
+        stop_device_on_exit=n.get("stop_device_on_exit", c["bool"], False),
+        env=n.get("env", c["env"], {}),
+        health_hz=health_hz,
+        line=loc.line_of(where),
+    )
+    seed = n.get("seed", c["int"], 0)
+    if replicas == 1:
+        return [NodeSpec(id=node_id, seed=seed, **common)]
+    return [NodeSpec(id=f"{node_id}-{r}", seed=seed + r, **common) for r in range(replicas)]
+
+
+def load_device(path: str | os.PathLike[str]) -> DeviceFile:
+    """Read and check the device file at ``path``."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot read: {err.strerror}", field=None) from None
+    return parse_device(text, str(p), str(p.parent))

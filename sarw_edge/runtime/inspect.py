@@ -1,0 +1,201 @@
+"""``sarw-edge status`` and ``sarw-edge inspect``: what lives and what flows.
+
+``status`` joins the liveliness tokens ``sarw/<ws>/live/<device>/<node>/<incarnation>``
+with the latest :class:`~sarw_edge.protocol.frames.NodeHealth` of each node
+(``ros2 node list`` with more to say). ``inspect`` prints every frame on a key
+expression as canonical JSON, one a line (``ros2 topic echo``), or the rate
+per key once a second (``ros2 topic hz``). A bad frame is an ``error:`` line
+on stderr, never a traceback.
+
+Without ``--connect`` or ``--config`` both join the default device endpoint
+``tcp/127.0.0.1:7447`` as a client.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, replace
+from types import FrameType
+from typing import Any
+
+from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus
+from sarw_edge.errors import ProtocolError
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.codec import to_json
+from sarw_edge.protocol.frames import Frame, NodeHealth
+from sarw_edge.protocol.wire import decode_sample
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+def client_settings(settings: ZenohSettings | None) -> ZenohSettings:
+    """``settings`` with the defaults of a tool: client mode, the default endpoint."""
+    s = settings or ZenohSettings()
+    if s.config_file is None:
+        if s.connect is None:
+            s = replace(s, connect=(DEFAULT_ENDPOINT,))
+        if s.mode is None:
+            s = replace(s, mode="client")
+    return s
+
+
+@dataclass
+class LiveNode:
+    device: str
+    node: str
+    incarnation: str
+    health: NodeHealth | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        h = self.health
+        return {
+            "device": self.device,
+            "node": self.node,
+            "incarnation": self.incarnation,
+            "kind": h.kind if h else None,
+            "state": h.state if h else None,
+            "uptime_s": round(h.uptime_s, 3) if h else None,
+            "rejected": dict(h.rejected) if h else {},
+            "counters": dict(h.counters) if h else {},
+            "health": h is not None,
+        }
+
+
+def gather(bus: ZenohBus, workspace: str, wait: float) -> list[LiveNode]:
+    """The live nodes of ``workspace``, with health frames gathered for up to
+    ``wait`` seconds (less once every live node has reported)."""
+    latest: dict[tuple[str, str], NodeHealth] = {}
+
+    def on_health(_key: str, h: NodeHealth) -> None:
+        latest[(h.device_id, h.node_id)] = h
+
+    sub = bus.subscribe(keys.pattern(workspace, "health"), on_health, NodeHealth)
+    try:
+        live: list[LiveNode] = []
+        for tok in bus.live_tokens(keys.pattern(workspace, "live"), timeout=min(2.0, max(wait, 0.5))):
+            try:
+                p = keys.parse(tok)
+            except ProtocolError:
+                continue
+            live.append(LiveNode(p.ids["device_id"], p.ids["node_id"], p.ids["incarnation"]))
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline:
+            bus.inbox.drain(timeout=0.05)
+            if live and all(
+                (h := latest.get((n.device, n.node))) is not None and h.incarnation == n.incarnation for n in live
+            ):
+                break
+        bus.inbox.drain()
+    finally:
+        sub.undeclare()
+    for n in live:
+        h = latest.get((n.device, n.node))
+        if h is not None and h.incarnation == n.incarnation:
+            n.health = h
+    return sorted(live, key=lambda n: (n.device, n.node, n.incarnation))
+
+
+def status(workspace: str, settings: ZenohSettings | None, as_json: bool = False, wait: float = 1.5) -> int:
+    keys.check_id(workspace, "workspace")
+    bus = open_bus(workspace, client_settings(settings))
+    try:
+        nodes = gather(bus, workspace, wait)
+    finally:
+        bus.close()
+    devices = sorted({n.device for n in nodes})
+    if as_json:
+        doc = {"workspace": workspace, "devices": devices, "nodes": [n.as_dict() for n in nodes]}
+        print(json.dumps(doc, sort_keys=True))
+        return 0
+    print(f"workspace {workspace}: {len(devices)} device(s), {len(nodes)} node(s)")
+    if nodes:
+        rows = [("DEVICE", "NODE", "KIND", "INCARNATION", "STATE", "UPTIME", "REJECTED")]
+        for n in nodes:
+            d = n.as_dict()
+            rej = sum(d["rejected"].values())
+            up = f"{d['uptime_s']:.0f}s" if d["uptime_s"] is not None else "-"
+            rows.append((n.device, n.node, d["kind"] or "?", n.incarnation, d["state"] or "?", up, str(rej)))
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+        for r in rows:
+            print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    return 0
+
+
+class _Stopper:
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _Stopper:
+        def on_signal(_s: int, _f: FrameType | None) -> None:
+            self.event.set()
+
+        self._old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def inspect(
+    keyexpr: str,
+    settings: ZenohSettings | None,
+    count: int = 0,
+    rate: bool = False,
+    raw: bool = False,
+    duration: float | None = None,
+) -> int:
+    """Print the frames on ``keyexpr`` until ``count`` frames, ``duration``
+    seconds, or a signal."""
+    seen = 0
+    window: dict[str, int] = {}
+
+    def out(line: str) -> None:
+        print(line, flush=True)
+
+    def on_sample(key: str, data: bytes, enc: str | None) -> None:
+        nonlocal seen
+        if count and seen >= count:
+            return
+        seen += 1
+        if rate:
+            window[key] = window.get(key, 0) + 1
+            return
+        if raw:
+            out(f"{key} {enc or '-'} {len(data)} bytes")
+            return
+        try:
+            frame: Frame = decode_sample(key, data)
+        except ProtocolError as err:
+            print(f"error: {key}: [{err.cause}] {err}", file=sys.stderr, flush=True)
+            return
+        out(to_json(frame))
+
+    bus = open_bus("inspect", client_settings(settings))
+    try:
+        with _Stopper() as stop:
+            bus.subscribe_raw(keyexpr, on_sample)
+            start = last = time.monotonic()
+            while not stop.event.is_set():
+                bus.inbox.drain(timeout=0.05)
+                now = time.monotonic()
+                if rate and now - last >= 1.0:
+                    span = now - last
+                    for k in sorted(window):
+                        out(f"{k}: {window[k] / span:.1f} Hz ({window[k]} in {span:.2f} s)")
+                    window.clear()
+                    last = now
+                if count and seen >= count:
+                    break
+                if duration is not None and now - start >= duration:
+                    break
+    except BrokenPipeError:
+        pass
+    finally:
+        bus.close()
+    return 0

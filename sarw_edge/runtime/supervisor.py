@@ -1,0 +1,272 @@
+"""``sarw-edge up``: one device's router session and its node processes.
+
+The supervisor opens the device's own session (a router by default) on the
+endpoint its file names, so a device needs nothing else running, and starts
+one ``sarw-edge node`` process per node, connecting to it. It then watches
+them:
+
+* a node that exits is restarted by its ``restart`` policy (``always``,
+  ``on-failure``: a non-zero code, ``never``), after a backoff that doubles
+  with each quick exit (``backoff_initial_s`` up to ``backoff_max_s``; a node
+  that ran 10 s is stable again), and the supervisor says so with the code;
+* a node with ``stop_device_on_exit: true`` that exits with code 0 (it set
+  ``finished``: its work is done, e.g. a simulated game ended) stops the whole
+  device, which then exits 0;
+* when every node has ended and none will restart, the device stops;
+* SIGINT, SIGTERM or ``--for`` stop it: SIGTERM to every node, SIGKILL after
+  ``grace_s``, the session closed, exit 0.
+
+Node processes run in their own sessions (process groups), so a Ctrl-C in the
+terminal reaches the supervisor alone, which stops them in order; each node
+watches its parent and stops if the supervisor vanishes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from types import FrameType
+from typing import IO, Any
+
+from sarw_edge.runtime.device import DeviceFile, NodeSpec
+
+STABLE_S = 10.0
+ENV_SUPERVISOR = "SARW_SUPERVISOR_PID"
+
+log = logging.getLogger("sarw_edge.up")
+
+
+@dataclass
+class _Child:
+    spec: NodeSpec
+    proc: subprocess.Popen[bytes] | None = None
+    started_at: float = 0.0
+    restarts: int = 0
+    quick_exits: int = 0
+    next_start: float | None = 0.0  # None: will not start again
+    last_code: int | None = None
+    threads: list[threading.Thread] = field(default_factory=list)
+
+
+def _describe(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name} (exit code {code})"
+        except ValueError:
+            return f"killed by signal {-code} (exit code {code})"
+    return f"exit code {code}"
+
+
+class Supervisor:
+    """Run ``device``; ``overrides`` (zenoh settings from the command line)
+    win over the file's."""
+
+    def __init__(
+        self,
+        device: DeviceFile,
+        overrides: Any = None,
+        grace: float | None = None,
+        verbose: int = 0,
+        python: str = sys.executable,
+    ) -> None:
+        from sarw_edge.bus.zenoh_bus import ZenohSettings
+
+        self.device = device
+        z = device.zenoh
+        settings = ZenohSettings(
+            mode=z.mode,
+            listen=z.listen,
+            connect=z.connect,
+            multicast_scouting=z.multicast_scouting,
+            config_file=z.config,
+            cfg=z.cfg,
+        )
+        if overrides is not None:
+            settings = settings.override(overrides)
+        self.settings = settings
+        listen = settings.listen or z.listen
+        self.endpoint = _loopback(listen[0]) if listen else device.node_endpoint
+        self.grace = device.supervisor.grace_s if grace is None else grace
+        self.verbose = verbose
+        self.python = python
+        self.children = [_Child(spec) for spec in device.nodes]
+        self._stop = threading.Event()
+        self._stop_reason = ""
+        self._out_lock = threading.Lock()
+
+    # ------------------------------------------------------------------ processes
+
+    def command(self, spec: NodeSpec) -> list[str]:
+        mode = self.device.zenoh.node_mode
+        cmd = [
+            self.python,
+            "-m",
+            "sarw_edge",
+            "node",
+            spec.kind,
+            "--id",
+            spec.id,
+            "--workspace",
+            self.device.workspace,
+            "--device",
+            self.device.device,
+            "--params",
+            json.dumps(spec.params),
+            "--health-hz",
+            repr(spec.health_hz),
+            "--seed",
+            str(spec.seed),
+            "--mode",
+            mode,
+            "--connect",
+            self.endpoint,
+            "--no-multicast-scouting",
+        ]
+        if mode == "peer":
+            cmd += ["--listen", "tcp/127.0.0.1:0"]
+        if self.verbose > 1:
+            cmd.insert(3, "-vv")
+        return cmd
+
+    def _start(self, child: _Child) -> None:
+        env = {**os.environ, **child.spec.env, ENV_SUPERVISOR: str(os.getpid()), "PYTHONUNBUFFERED": "1"}
+        child.proc = subprocess.Popen(
+            self.command(child.spec),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+        child.started_at = time.monotonic()
+        child.next_start = None
+        assert child.proc.stdout is not None
+        t = threading.Thread(target=self._forward, args=(child.spec.id, child.proc.stdout), daemon=True)
+        t.start()
+        child.threads = [t]
+        log.info("started node %s (%s) pid %d", child.spec.id, child.spec.kind, child.proc.pid)
+
+    def _forward(self, node_id: str, stream: IO[bytes]) -> None:
+        for raw in iter(stream.readline, b""):
+            line = raw.decode(errors="replace").rstrip("\n")
+            with self._out_lock:
+                print(f"[{node_id}] {line}", file=sys.stderr, flush=True)
+        stream.close()
+
+    def _exited(self, child: _Child, code: int, now: float) -> None:
+        spec = child.spec
+        child.last_code = code
+        child.proc = None
+        if self._stop.is_set():
+            return
+        if spec.stop_device_on_exit and code == 0:
+            log.info("node %s finished (exit code 0): stopping device %s", spec.id, self.device.device)
+            self.stop(f"node {spec.id} finished")
+            return
+        again = spec.restart == "always" or (spec.restart == "on-failure" and code != 0)
+        if not again:
+            log.warning("node %s exited, %s; restart: %s, not restarting", spec.id, _describe(code), spec.restart)
+            child.next_start = None
+            return
+        if now - child.started_at >= STABLE_S:
+            child.quick_exits = 0
+        child.quick_exits += 1
+        sup = self.device.supervisor
+        delay = min(sup.backoff_max_s, sup.backoff_initial_s * 2 ** (child.quick_exits - 1))
+        child.restarts += 1
+        child.next_start = now + delay
+        log.warning(
+            "node %s exited, %s: restarting in %.1f s (restart #%d)", spec.id, _describe(code), delay, child.restarts
+        )
+
+    # ------------------------------------------------------------------ control
+
+    def stop(self, reason: str = "") -> None:
+        if not self._stop.is_set():
+            self._stop_reason = reason
+            self._stop.set()
+
+    def run(self, duration: float | None = None) -> int:
+        """Run until a signal, ``duration`` seconds, or the nodes are done.
+        Returns 0 on a clean stop, 1 when the last nodes ended in failure."""
+        from sarw_edge.bus.zenoh_bus import open_bus
+
+        def on_signal(signum: int, _frame: FrameType | None) -> None:
+            self.stop(signal.Signals(signum).name)
+
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        bus = open_bus(self.device.workspace, self.settings)
+        code = 0
+        try:
+            log.info(
+                "device %s of workspace %s up: zenoh %s on %s, %d node(s)",
+                self.device.device,
+                self.device.workspace,
+                self.settings.mode,
+                ", ".join(self.settings.listen or ()),
+                len(self.children),
+            )
+            deadline = None if duration is None else time.monotonic() + duration
+            while not self._stop.is_set():
+                now = time.monotonic()
+                if deadline is not None and now >= deadline:
+                    self.stop(f"--for {duration:g} s elapsed")
+                    break
+                for child in self.children:
+                    if child.proc is not None:
+                        rc = child.proc.poll()
+                        if rc is not None:
+                            self._exited(child, rc, now)
+                    if self._stop.is_set():
+                        break
+                    if child.proc is None and child.next_start is not None and now >= child.next_start:
+                        self._start(child)
+                if not self._stop.is_set() and all(c.proc is None and c.next_start is None for c in self.children):
+                    failed = [c.spec.id for c in self.children if c.last_code not in (0, None)]
+                    code = 1 if failed else 0
+                    self.stop("every node has ended" + (f" ({', '.join(failed)} failed)" if failed else ""))
+                    break
+                self._stop.wait(0.05)
+            log.info("stopping device %s: %s", self.device.device, self._stop_reason or "stop requested")
+            self._terminate()
+        finally:
+            bus.close()
+            for s, h in old.items():
+                signal.signal(s, h)
+        log.info("device %s stopped", self.device.device)
+        return code
+
+    def _terminate(self) -> None:
+        running = [c for c in self.children if c.proc is not None and c.proc.poll() is None]
+        for c in running:
+            assert c.proc is not None
+            with contextlib.suppress(ProcessLookupError):
+                c.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + self.grace
+        for c in running:
+            assert c.proc is not None
+            try:
+                c.proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("node %s did not stop within %.1f s: SIGKILL", c.spec.id, self.grace)
+                c.proc.kill()
+                c.proc.wait()
+        for c in self.children:
+            for t in c.threads:
+                t.join(timeout=1.0)
+
+
+def _loopback(ep: str) -> str:
+    proto, _, rest = ep.partition("/")
+    host, _, port = rest.rpartition(":")
+    if host in ("0.0.0.0", "[::]", "::", ""):
+        host = "127.0.0.1"
+    return f"{proto}/{host}:{port}"
