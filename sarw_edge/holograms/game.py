@@ -12,9 +12,13 @@ every device agrees on the hashes.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import trimesh
+from numpy.typing import NDArray
+
+from sarw_edge.geometry import matrix_from_pose, quat_from_axis_angle
 
 Color = tuple[int, int, int]
 
@@ -29,7 +33,8 @@ WHITE: Color = (235, 235, 235)
 
 
 def _paint(mesh: trimesh.Trimesh, color: Color) -> trimesh.Trimesh:
-    mesh.visual.face_colors = np.array([*color, 255], dtype=np.uint8)
+    visual: Any = mesh.visual
+    visual.face_colors = np.array([*color, 255], dtype=np.uint8)
     return mesh
 
 
@@ -45,8 +50,12 @@ def _cylinder(radius: float, height: float, color: Color, z0: float) -> trimesh.
     return _paint(m, color)
 
 
+def _about_y(angle: float) -> NDArray[np.float64]:
+    return matrix_from_pose((0.0, 0.0, 0.0), quat_from_axis_angle((0.0, 1.0, 0.0), angle))
+
+
 def _on_floor(parts: list[trimesh.Trimesh]) -> trimesh.Trimesh:
-    mesh = trimesh.util.concatenate(parts)
+    mesh: trimesh.Trimesh = trimesh.util.concatenate(parts)  # type: ignore[assignment]
     lo = mesh.bounds[0]
     mesh.apply_translation((0.0, 0.0, -lo[2]))
     return mesh
@@ -81,10 +90,10 @@ def cabbage() -> trimesh.Trimesh:
 def carrot() -> trimesh.Trimesh:
     root = trimesh.creation.cone(radius=0.022, height=0.16, sections=20)
     # lying along +x, tip forward
-    root.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0.0, 1.0, 0.0)))
+    root.apply_transform(_about_y(np.pi / 2))
     _paint(root, ORANGE)
     top = trimesh.creation.cone(radius=0.018, height=0.06, sections=12)
-    top.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, (0.0, 1.0, 0.0)))
+    top.apply_transform(_about_y(-np.pi / 2))
     _paint(top, GREEN)
     return _on_floor([root, top])
 

@@ -122,7 +122,7 @@ def _as_mesh(loaded: Any, fmt: str) -> trimesh.Trimesh:
 def _colors(mesh: trimesh.Trimesh) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:
     n, m = len(mesh.vertices), len(mesh.faces)
     default_v = np.tile(np.array(DEFAULT_COLOR, dtype=np.uint8), (n, 1))
-    visual = mesh.visual
+    visual: Any = mesh.visual
     kind = getattr(visual, "kind", None)
     try:
         if kind == "texture":
