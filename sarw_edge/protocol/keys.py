@@ -6,6 +6,7 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/human/<human_id>/head_map        HeadPose in map (after alignment)
     sarw/<ws>/human/<human_id>/alignment       Alignment (T_map_holo)
     sarw/<ws>/human/<human_id>/mesh            SpatialMesh
+    sarw/<ws>/human/<human_id>/camera          CompressedImage (the headset's camera, via the gateway)
     sarw/<ws>/human/<human_id>/vpt/objects     VptObjects
     sarw/<ws>/human/<human_id>/vpt/regions     VptRegions
     sarw/<ws>/robot/<robot_id>/pose            RobotPose
@@ -53,6 +54,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "human.head_map": ("human/{human_id}/head_map", ("head_pose",)),
     "human.alignment": ("human/{human_id}/alignment", ("alignment",)),
     "human.mesh": ("human/{human_id}/mesh", ("spatial_mesh",)),
+    "human.camera": ("human/{human_id}/camera", ("compressed_image",)),
     "human.vpt.objects": ("human/{human_id}/vpt/objects", ("vpt_objects",)),
     "human.vpt.regions": ("human/{human_id}/vpt/regions", ("vpt_regions",)),
     "robot.pose": ("robot/{robot_id}/pose", ("robot_pose",)),
