@@ -14,7 +14,7 @@ Quick reference::
     cache = h.ModelCache(); cache.load_blob(model_blob)   # keyed by hash, checks the hash
 
     h.GAME_MESHES                                # the game's six meshes: name -> builder
-    from sarw_edge.holograms.files import load_game_models, game_model_bytes   # checked-in GLBs
+    from sarw_edge.data.models import load_game_models, game_model_bytes   # checked-in GLBs
     h.minimal_sphere(points)                     # any (n, 3) points
 
 A model's frame: origin as stored (the game models: bottom centre), ROS axes

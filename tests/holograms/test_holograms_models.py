@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sarw_edge import holograms as h
+from sarw_edge.data.models import game_model_bytes, load_game_models
 from sarw_edge.errors import ModelError
-from sarw_edge.holograms.files import game_model_bytes, load_game_models
 from sarw_edge.holograms.sphere import _circum
 from sarw_edge.protocol.frames import Header, ModelBlob
 

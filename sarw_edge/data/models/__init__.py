@@ -1,4 +1,10 @@
-"""The only file I/O of the holograms package: read bytes, hand them to the pure loader."""
+"""Model files: the checked-in game models (``<name>.glb`` here, written by
+``tools/make_models.py``) and a loader for any model file.
+
+This is the file I/O of hologram models, kept outside the pure core
+(:mod:`sarw_edge.holograms` takes bytes): read the bytes, hand them to the
+pure loader.
+"""
 
 from __future__ import annotations
 
