@@ -1,0 +1,164 @@
+"""Scenario files: the room, its furniture, the holograms and the agents of a
+resource-collection game, as YAML (``sarw_edge/data/scenarios/*.yaml``).
+
+Loading is strict (unknown keys, wrong types and missing fields are errors
+naming the field, as device files are). All positions are metres in ``map``
+(x forward, y left, z up); yaws in degrees about z.
+
+Furniture kinds: ``box`` (a solid block from the floor), ``table`` (a top on
+four legs: open below), ``desk`` (a top with side panels and a modesty panel
+on its back side: open only at its front, along its local +x). A desk's
+``yaw`` turns its front.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sarw_edge.errors import ConfigError
+from sarw_edge.node.params import parse_params
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "data" / "scenarios"
+
+
+class FurnitureKind(StrEnum):
+    BOX = "box"
+    TABLE = "table"
+    DESK = "desk"
+
+
+@dataclass(frozen=True)
+class RoomSpec:
+    """An axis-aligned room ``[xmin, xmax] x [ymin, ymax]``, walls outside it."""
+
+    xmin: float = -4.0
+    xmax: float = 4.0
+    ymin: float = -4.0
+    ymax: float = 4.0
+    height: float = 2.6
+    wall_thickness: float = 0.1
+
+
+@dataclass(frozen=True)
+class FurnitureSpec:
+    name: str
+    kind: FurnitureKind
+    center: tuple[float, float]
+    size: tuple[float, float, float]  # x, y (local, before yaw), height
+    yaw_deg: float = 0.0
+    top_thickness: float = 0.04
+
+
+@dataclass(frozen=True)
+class HologramSpec:
+    """A hologram and where it starts. ``model`` names one of the game's models
+    (:data:`sarw_edge.holograms.GAME_MESHES`: tomato, roman_tomato, bottle,
+    carrot, apple, cabbage) or a file under ``sarw_edge/data/models``.
+    ``position`` is the model origin (its bottom centre): z is the height of
+    the surface it rests on."""
+
+    id: str
+    model: str
+    position: tuple[float, float, float]
+    yaw_deg: float = 0.0
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class HeadsetOffset:
+    """``T_map_holo`` of a headset's own world: where the headset's origin sits
+    in ``map`` (the alignment estimates it)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    yaw_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class HumanSpec:
+    id: str
+    start: tuple[float, float]
+    yaw_deg: float = 0.0
+    headset: HeadsetOffset = field(default_factory=HeadsetOffset)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    id: str
+    start: tuple[float, float]
+    yaw_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole game. ``table`` names the furniture the holograms go onto."""
+
+    name: str
+    room: RoomSpec
+    furniture: list[FurnitureSpec]
+    table: str
+    holograms: list[HologramSpec]
+    humans: list[HumanSpec]
+    robots: list[RobotSpec] = field(default_factory=list)
+    description: str = ""
+
+    def furniture_named(self, name: str) -> FurnitureSpec:
+        for f in self.furniture:
+            if f.name == name:
+                return f
+        raise ConfigError(f"scenario {self.name!r}: no furniture named {name!r}", field="table")
+
+    def without_robots(self) -> Scenario:
+        """The same game for the Human group."""
+        return Scenario(
+            self.name, self.room, self.furniture, self.table, self.holograms, self.humans, [], self.description
+        )
+
+
+def parse_scenario(data: Any, where: str = "scenario") -> Scenario:
+    """A :class:`Scenario` from a mapping (a parsed YAML file), checked."""
+    sc = parse_params(Scenario, data, where)
+    names = [f.name for f in sc.furniture]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{where}.furniture: names must be unique, got {names}", field=f"{where}.furniture")
+    sc.furniture_named(sc.table)
+    for kind, items in (("holograms", sc.holograms), ("humans", sc.humans), ("robots", sc.robots)):
+        ids = [x.id for x in items]
+        if len(set(ids)) != len(ids):
+            raise ConfigError(f"{where}.{kind}: ids must be unique, got {ids}", field=f"{where}.{kind}")
+    if not sc.humans:
+        raise ConfigError(f"{where}.humans: expected at least one human", field=f"{where}.humans")
+    r = sc.room
+    for i, h in enumerate(sc.holograms):
+        x, y, z = h.position
+        if not (r.xmin < x < r.xmax and r.ymin < y < r.ymax and 0.0 <= z < r.height):
+            raise ConfigError(
+                f"{where}.holograms[{i}].position: expected inside the room, got {h.position}",
+                field=f"{where}.holograms[{i}].position",
+            )
+    return sc
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """A built-in scenario by name (``paper-1h1r``) or a YAML file by path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml")))
+        raise ConfigError(f"scenario {name_or_path!r}: no such file (built in: {known})", field="scenario")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML: {err}", field="scenario") from err
+    return parse_scenario(data, where=path.name)
+
+
+def builtin_scenarios() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))

@@ -1,0 +1,203 @@
+"""The simulated world built from a :class:`~sarw_edge.sim.scenario.Scenario`:
+the room's triangle mesh (what a headset's spatial mapping and a robot's
+camera see), floor footprints for walking, the hologram models, and the
+table the game collects onto.
+
+Everything is in ``map``. Meshes are :class:`trimesh.Trimesh`; hologram
+models are centred on their own origin (the pose of a hologram is the pose
+of that origin in ``map``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from sarw_edge.errors import ConfigError
+from sarw_edge.holograms import GAME_MESHES, HologramModel, load_model
+from sarw_edge.data.models import game_model_bytes, read_model_file
+from sarw_edge.planning.grid import OccupancyGrid
+from sarw_edge.sim.scenario import FurnitureKind, FurnitureSpec, HologramSpec, Scenario
+
+_MODELS_DIR = Path(__file__).resolve().parents[1] / "data" / "models"
+
+
+def _yaw_matrix(x: float, y: float, z: float, yaw: float) -> NDArray[np.float64]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def _box(extents: tuple[float, float, float], T: NDArray[np.float64]) -> trimesh.Trimesh:
+    m = trimesh.creation.box(extents=extents)
+    m.apply_transform(T)
+    return m
+
+
+def furniture_parts(f: FurnitureSpec) -> list[tuple[tuple[float, float, float], NDArray[np.float64]]]:
+    """The boxes of one piece: ``[(extents, T_map_box)]``, box-centred."""
+    sx, sy, h = f.size
+    t = f.top_thickness
+    T0 = _yaw_matrix(f.center[0], f.center[1], 0.0, math.radians(f.yaw_deg))
+
+    def at(x: float, y: float, z: float) -> NDArray[np.float64]:
+        return T0 @ _yaw_matrix(x, y, z, 0.0)
+
+    if f.kind is FurnitureKind.BOX:
+        return [((sx, sy, h), at(0.0, 0.0, h / 2))]
+    parts = [((sx, sy, t), at(0.0, 0.0, h - t / 2))]
+    leg = 0.05
+    if f.kind is FurnitureKind.TABLE:
+        for ex in (-1, 1):
+            for ey in (-1, 1):
+                parts.append(((leg, leg, h - t), at(ex * (sx - leg) / 2, ey * (sy - leg) / 2, (h - t) / 2)))
+        return parts
+    # desk: side panels along x at both y ends, a modesty panel at the back (-x)
+    for ey in (-1, 1):
+        parts.append(((sx, leg, h - t), at(0.0, ey * (sy - leg) / 2, (h - t) / 2)))
+    parts.append(((leg, sy, h - t), at(-(sx - leg) / 2, 0.0, (h - t) / 2)))
+    return parts
+
+
+def footprint(f: FurnitureSpec) -> tuple[float, float, float, float]:
+    """The axis-aligned floor box ``(xmin, ymin, xmax, ymax)`` of a piece."""
+    sx, sy, _ = f.size
+    c = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]]) / 2
+    yaw = math.radians(f.yaw_deg)
+    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    p = c @ R.T + np.asarray(f.center)
+    return (float(p[:, 0].min()), float(p[:, 1].min()), float(p[:, 0].max()), float(p[:, 1].max()))
+
+
+def load_hologram_model(h: HologramSpec) -> HologramModel:
+    """The model of a hologram: a game model's checked-in bytes, or a file."""
+    if h.model in GAME_MESHES:
+        return load_model(game_model_bytes(h.model), "glb", name=h.model)
+    path = _MODELS_DIR / h.model
+    if not path.is_file():
+        raise ConfigError(
+            f"hologram {h.id!r}: model {h.model!r} is neither a game model ({', '.join(GAME_MESHES)}) "
+            f"nor a file in {_MODELS_DIR}",
+            field="model",
+        )
+    return read_model_file(path)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """The room of a scenario, with what every simulated device needs."""
+
+    scenario: Scenario
+    #: hologram id -> its model
+    models: dict[str, HologramModel] = field(default_factory=dict)
+
+    @classmethod
+    def build(cls, scenario: Scenario) -> World:
+        return cls(scenario, {h.id: load_hologram_model(h) for h in scenario.holograms})
+
+    # ------------------------------------------------------------------ static geometry
+
+    @cached_property
+    def room_mesh(self) -> trimesh.Trimesh:
+        """Floor, walls, ceiling and furniture: the real surfaces."""
+        r = self.scenario.room
+        w = r.wall_thickness
+        cx, cy = (r.xmin + r.xmax) / 2, (r.ymin + r.ymax) / 2
+        lx, ly = r.xmax - r.xmin, r.ymax - r.ymin
+        parts = [
+            _box((lx + 2 * w, ly + 2 * w, 0.02), _yaw_matrix(cx, cy, -0.01, 0.0)),
+            _box((lx + 2 * w, ly + 2 * w, 0.02), _yaw_matrix(cx, cy, r.height + 0.01, 0.0)),
+            _box((w, ly + 2 * w, r.height), _yaw_matrix(r.xmin - w / 2, cy, r.height / 2, 0.0)),
+            _box((w, ly + 2 * w, r.height), _yaw_matrix(r.xmax + w / 2, cy, r.height / 2, 0.0)),
+            _box((lx, w, r.height), _yaw_matrix(cx, r.ymin - w / 2, r.height / 2, 0.0)),
+            _box((lx, w, r.height), _yaw_matrix(cx, r.ymax + w / 2, r.height / 2, 0.0)),
+        ]
+        for f in self.scenario.furniture:
+            parts += [_box(e, T) for e, T in furniture_parts(f)]
+        mesh = trimesh.util.concatenate(parts)
+        mesh.visual.vertex_colors = np.tile(np.array([170, 160, 150, 255], dtype=np.uint8), (len(mesh.vertices), 1))
+        return mesh
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        r = self.scenario.room
+        return (r.xmin, r.ymin, r.xmax, r.ymax)
+
+    def footprints(self) -> NDArray[np.float64]:
+        """(n, 4) floor boxes of the furniture."""
+        return np.array([footprint(f) for f in self.scenario.furniture], dtype=np.float64).reshape(-1, 4)
+
+    def walk_grid(self, radius: float, resolution: float = 0.1) -> OccupancyGrid:
+        """Where a body of ``radius`` can stand (furniture footprints and walls,
+        inflated)."""
+        return OccupancyGrid.from_boxes(self.bounds, resolution, self.footprints()).inflate(radius)
+
+    # ------------------------------------------------------------------ the table
+
+    @property
+    def table(self) -> FurnitureSpec:
+        return self.scenario.furniture_named(self.scenario.table)
+
+    @property
+    def table_top_z(self) -> float:
+        return self.table.size[2]
+
+    def on_table(self, position: tuple[float, float, float] | NDArray[np.float64], margin: float = 0.05) -> bool:
+        """Whether a hologram whose origin (bottom centre) is at ``position``
+        rests on (or just above) the table top."""
+        t = self.table
+        p = np.asarray(position, dtype=np.float64)
+        yaw = math.radians(t.yaw_deg)
+        d = p[:2] - np.asarray(t.center)
+        lx = d[0] * math.cos(yaw) + d[1] * math.sin(yaw)
+        ly = -d[0] * math.sin(yaw) + d[1] * math.cos(yaw)
+        inside = abs(lx) <= t.size[0] / 2 + margin and abs(ly) <= t.size[1] / 2 + margin
+        return bool(inside and self.table_top_z - margin <= p[2] <= self.table_top_z + 0.5)
+
+    def table_slot(self, index: int, n: int) -> tuple[float, float, float]:
+        """Where the ``index``-th of ``n`` collected holograms is put down (its
+        bottom centre): a row-major lattice over the table top."""
+        t = self.table
+        cols = max(1, math.ceil(math.sqrt(n * t.size[0] / max(t.size[1], 1e-6))))
+        rows = max(1, math.ceil(n / cols))
+        i, j = index % cols, (index // cols) % rows
+        lx = (i + 0.5) / cols * t.size[0] - t.size[0] / 2
+        ly = (j + 0.5) / rows * t.size[1] - t.size[1] / 2
+        yaw = math.radians(t.yaw_deg)
+        x = t.center[0] + lx * math.cos(yaw) - ly * math.sin(yaw)
+        y = t.center[1] + lx * math.sin(yaw) + ly * math.cos(yaw)
+        return (x, y, self.table_top_z)
+
+    def table_approach(self, radius: float, frm: tuple[float, float]) -> tuple[float, float]:
+        """The standing point next to the table nearest to ``frm`` for a body of
+        ``radius``."""
+        grid = self.walk_grid(radius)
+        cells = grid.free_cells_within(self.table.center[0], self.table.center[1], 3.0)
+        t = self.table
+        d_table = np.hypot(cells[:, 0] - t.center[0], cells[:, 1] - t.center[1])
+        near = cells[d_table <= max(t.size[:2]) / 2 + radius + 0.25]
+        if len(near) == 0:
+            near = cells[:1]
+        k = int(np.argmin(np.hypot(near[:, 0] - frm[0], near[:, 1] - frm[1])))
+        return (float(near[k, 0]), float(near[k, 1]))
+
+    # ------------------------------------------------------------------ holograms
+
+    def hologram(self, hid: str) -> HologramSpec:
+        for h in self.scenario.holograms:
+            if h.id == hid:
+                return h
+        raise ConfigError(f"scenario {self.scenario.name!r}: no hologram {hid!r}", field="hologram_id")
+
+    def start_pose(self, hid: str) -> NDArray[np.float64]:
+        """``T_map_hologram`` at the start of the game."""
+        h = self.hologram(hid)
+        return _yaw_matrix(*h.position, math.radians(h.yaw_deg))
