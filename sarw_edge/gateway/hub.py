@@ -1,0 +1,474 @@
+"""The sans-I/O rosbridge v2 server core: topics, subscriptions, services.
+
+No sockets, no asyncio, no clock: an adapter (``server.py``, or a test) feeds
+what clients send and the time, and collects
+
+* per client, the frames to send (:meth:`ClientSession.data_to_send`; the
+  ids of clients with something new are in :meth:`Hub.take_ready`);
+* for the rest of the gateway, :class:`Event` values (:meth:`Hub.take_events`):
+  a client published on a topic the workspace cares about, subscribed, called
+  a workspace service, sent something wrong, went away.
+
+The reference server's behaviour that clients rely on holds (see
+notes/rosbridge-and-ros-sharp.md): a client subscribed to a topic it
+publishes gets its own messages; outgoing ``publish`` carries only op, topic
+and msg; a service a client advertised is called with id
+``service_request:<service>:<n>`` and its ``service_response`` is routed to the
+caller; a failed ``call_service`` is answered with ``result: false`` and the
+error text as ``values``; errors are otherwise only reported as ``status`` to
+a client that asked for them with ``set_level``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from sarw_edge.errors import SarwError
+from sarw_edge.gateway import ops
+from sarw_edge.gateway.ops import Compression, Id, Level
+from sarw_edge.gateway.session import ClientSession, Delivery, Subscription
+from sarw_edge.gateway.wire import HAVE_CBOR, WireError, decode_binary, decode_text, dumps, fragments
+
+
+@dataclass(frozen=True)
+class TopicRule:
+    """How the hub treats a client's publication on a topic.
+
+    ``relay_local``: deliver it to this gateway's subscribers (as a rosbridge
+    server would). ``external``: report it as :class:`ClientPublished` (the
+    gateway maps it to the workspace or passes it through zenoh).
+    """
+
+    relay_local: bool = True
+    external: bool = True
+
+
+PASS_THROUGH = TopicRule()
+
+
+# --------------------------------------------------------------------------- events
+
+
+@dataclass(frozen=True)
+class ClientPublished:
+    client: int
+    topic: str
+    type: str
+    msg: dict[str, Any]
+    msg_json: str
+
+
+@dataclass(frozen=True)
+class ClientSubscribed:
+    client: int
+    topic: str
+    type: str
+
+
+@dataclass(frozen=True)
+class ServiceRequested:
+    """A call of a service no client advertised but the workspace offers;
+    answer with :meth:`Hub.reply_service`."""
+
+    call_id: int
+    client: int
+    service: str
+    args: Any
+
+
+@dataclass(frozen=True)
+class ClientError:
+    client: int
+    error: SarwError
+
+
+@dataclass(frozen=True)
+class ClientClosed:
+    client: int
+
+
+Event = ClientPublished | ClientSubscribed | ServiceRequested | ClientError | ClientClosed
+
+
+@dataclass
+class _Call:
+    caller: int
+    caller_id: Id
+    service: str
+    provider: int  # -1: the workspace
+    deadline: float
+    fragment_size: int
+    compression: Compression
+
+
+class Hub:
+    """All clients of one gateway.
+
+    ``rule(topic)`` says how publications on a topic are routed (default: pass
+    through); ``workspace_service(name)`` whether an unadvertised service is
+    answered by the gateway itself.
+    """
+
+    def __init__(
+        self,
+        *,
+        queue_limit: int = 1000,
+        max_message_bytes: int = 10_000_000,
+        rule: Callable[[str], TopicRule] | None = None,
+        workspace_service: Callable[[str], bool] | None = None,
+        cbor: bool = True,
+    ) -> None:
+        self.queue_limit = queue_limit
+        self.max_message_bytes = max_message_bytes
+        self._rule_fn = rule or (lambda topic: PASS_THROUGH)
+        self._rules: dict[str, TopicRule] = {}
+        self._workspace_service = workspace_service or (lambda name: False)
+        self.cbor = cbor and HAVE_CBOR
+        self.clients: dict[int, ClientSession] = {}
+        self.subscribers: dict[str, dict[int, Subscription]] = {}
+        self.topic_types: dict[str, str] = {}
+        self.latched: dict[str, tuple[int, Delivery]] = {}
+        self.services: dict[str, tuple[int, str]] = {}
+        self._calls: dict[str, _Call] = {}
+        self._ws_calls: dict[int, _Call] = {}
+        self._events: list[Event] = []
+        self._ready: set[int] = set()
+        self._ids = itertools.count(1)
+        self._call_ids = itertools.count(1)
+        self._frag_ids = itertools.count(1)
+        self.counters: dict[str, int] = {
+            "received": 0,
+            "published": 0,
+            "delivered": 0,
+            "throttled": 0,
+            "errors": 0,
+        }
+
+    # ------------------------------------------------------------------ adapter side
+
+    def open_client(self, peer: str = "") -> ClientSession:
+        c = ClientSession(self, next(self._ids), self.queue_limit, self.max_message_bytes)
+        c.peer = peer
+        self.clients[c.id] = c
+        return c
+
+    def close_client(self, c: ClientSession, now: float) -> None:
+        if c.closed:
+            return
+        c.closed = True
+        for topic in list(c.subs):
+            self._drop_sub(c, topic)
+        for topic in list(c.advertised):
+            self._unadvertise(c, topic)
+        for name in list(c.services):
+            self._unadvertise_service(c, name, "service provider disconnected")
+        for rid, call in list(self._calls.items()):
+            if call.caller == c.id:
+                del self._calls[rid]
+        for cid, call in list(self._ws_calls.items()):
+            if call.caller == c.id:
+                del self._ws_calls[cid]
+        self.clients.pop(c.id, None)
+        self._ready.discard(c.id)
+        self._events.append(ClientClosed(c.id))
+
+    def take_events(self) -> list[Event]:
+        ev, self._events = self._events, []
+        return ev
+
+    def take_ready(self) -> set[int]:
+        r, self._ready = self._ready, set()
+        return r
+
+    def dropped(self) -> int:
+        return sum(c.dropped for c in self.clients.values())
+
+    # ------------------------------------------------------------------ input
+
+    def receive(self, c: ClientSession, data: str | bytes, now: float) -> None:
+        """A frame from ``c``: decode, then handle every op in it."""
+        if c.closed:
+            return
+        c.received += 1
+        self.counters["received"] += 1
+        try:
+            objs = decode_text(data) if isinstance(data, str) else decode_binary(data)
+        except WireError as err:
+            self._error(c, err, None)
+            return
+        for obj in objs:
+            self._handle(c, obj, now)
+
+    def _handle(self, c: ClientSession, obj: dict[str, Any], now: float) -> None:
+        try:
+            op = ops.parse_op(obj)
+        except ops.OpError as err:
+            oid = obj.get("id")
+            self._error(c, err, oid if isinstance(oid, (str, int)) else None)
+            return
+        try:
+            self._dispatch(c, op, now)
+        except SarwError as err:
+            self._error(c, err, getattr(op, "id", None))
+
+    def _dispatch(self, c: ClientSession, op: ops.Op, now: float) -> None:
+        if isinstance(op, ops.Publish):
+            self._publish(c, op, now)
+        elif isinstance(op, ops.Subscribe):
+            self._subscribe(c, op, now)
+        elif isinstance(op, ops.Unsubscribe):
+            self._unsubscribe(c, op)
+        elif isinstance(op, ops.Advertise):
+            c.advertised[op.topic] = op.type
+            self.topic_types[op.topic] = op.type
+            if op.latch:
+                c.latching.add(op.topic)
+        elif isinstance(op, ops.Unadvertise):
+            self._unadvertise(c, op.topic)
+        elif isinstance(op, ops.CallService):
+            self._call_service(c, op, now)
+        elif isinstance(op, ops.ServiceResponse):
+            self._service_response(c, op)
+        elif isinstance(op, ops.AdvertiseService):
+            old = self.services.get(op.service)
+            if old is not None and old[0] != c.id and old[0] in self.clients:
+                self.clients[old[0]].services.discard(op.service)
+            self.services[op.service] = (c.id, op.type)
+            c.services.add(op.service)
+        elif isinstance(op, ops.UnadvertiseService):
+            if op.service in c.services:
+                self._unadvertise_service(c, op.service, f"service {op.service} unadvertised")
+        elif isinstance(op, ops.Fragment):
+            whole = c.reassembler.add(op.id, op.data, op.num, op.total)
+            if whole is not None:
+                for obj in decode_text(whole):
+                    self._handle(c, obj, now)
+        elif isinstance(op, ops.SetLevel):
+            c.level = op.level
+        elif isinstance(op, ops.Auth):
+            pass
+
+    # ------------------------------------------------------------------ topics
+
+    def rule(self, topic: str) -> TopicRule:
+        r = self._rules.get(topic)
+        if r is None:
+            r = self._rules[topic] = self._rule_fn(topic)
+        return r
+
+    def _publish(self, c: ClientSession, op: ops.Publish, now: float) -> None:
+        msg_json = dumps(op.msg)
+        self.counters["published"] += 1
+        d = Delivery(op.topic, msg_json, op.msg)
+        r = self.rule(op.topic)
+        if op.latch or op.topic in c.latching:
+            self.latched[op.topic] = (c.id, d)
+        if r.relay_local:
+            self._deliver(d, now)
+        if r.external:
+            typ = c.advertised.get(op.topic) or self.topic_types.get(op.topic, "")
+            self._events.append(ClientPublished(c.id, op.topic, typ, op.msg, msg_json))
+
+    def publish(self, topic: str, msg_json: str, now: float, msg: dict[str, Any] | None = None) -> int:
+        """A message from the workspace to every subscriber of ``topic``;
+        returns how many clients took it (before throttling)."""
+        subs = self.subscribers.get(topic)
+        if not subs:
+            return 0
+        return self._deliver(Delivery(topic, msg_json, msg), now)
+
+    def send_to(self, client: int, topic: str, msg_json: str, now: float) -> bool:
+        """A message to one subscriber only (the current state for a new one)."""
+        c = self.clients.get(client)
+        sub = c.subs.get(topic) if c is not None else None
+        if c is None or sub is None:
+            return False
+        sub.last_sent = now
+        c.push_delivery(sub, Delivery(topic, msg_json))
+        self.counters["delivered"] += 1
+        return True
+
+    def has_subscribers(self, topic: str) -> bool:
+        return bool(self.subscribers.get(topic))
+
+    def _deliver(self, d: Delivery, now: float) -> int:
+        subs = self.subscribers.get(d.topic)
+        if not subs:
+            return 0
+        n = 0
+        for cid, sub in subs.items():
+            if sub.offer(d, now):
+                self.clients[cid].push_delivery(sub, d)
+                n += 1
+            else:
+                self.counters["throttled"] += 0 if sub.queue_length else 1
+        self.counters["delivered"] += n
+        return len(subs)
+
+    def _subscribe(self, c: ClientSession, op: ops.Subscribe, now: float) -> None:
+        if op.compression is Compression.CBOR and not self.cbor:
+            self._status(c, Level.WARNING, "compression 'cbor' needs cbor2 (not installed); sending JSON", op.id)
+        elif op.compression in (Compression.PNG, Compression.CBOR_RAW):
+            self._status(c, Level.WARNING, f"compression {op.compression.value!r} not supported; sending JSON", op.id)
+        sub = c.subs.get(op.topic)
+        new = sub is None
+        if sub is None:
+            sub = c.subs[op.topic] = Subscription(op.topic)
+            self.subscribers.setdefault(op.topic, {})[c.id] = sub
+        sub.options[op.id] = op
+        sub.merge()
+        if op.type:
+            self.topic_types.setdefault(op.topic, op.type)
+        if new:
+            latched = self.latched.get(op.topic)
+            if latched is not None:
+                sub.last_sent = now
+                c.push_delivery(sub, latched[1])
+            self._events.append(ClientSubscribed(c.id, op.topic, op.type or self.topic_types.get(op.topic, "")))
+
+    def _unsubscribe(self, c: ClientSession, op: ops.Unsubscribe) -> None:
+        sub = c.subs.get(op.topic)
+        if sub is None:
+            return
+        if op.id is not None and op.id in sub.options:
+            del sub.options[op.id]
+            if sub.options:
+                sub.merge()
+                return
+        elif op.id is not None:
+            return  # an id this client never subscribed with: nothing to do
+        self._drop_sub(c, op.topic)
+
+    def _drop_sub(self, c: ClientSession, topic: str) -> None:
+        c.subs.pop(topic, None)
+        subs = self.subscribers.get(topic)
+        if subs is not None:
+            subs.pop(c.id, None)
+            if not subs:
+                del self.subscribers[topic]
+
+    def _unadvertise(self, c: ClientSession, topic: str) -> None:
+        c.advertised.pop(topic, None)
+        c.latching.discard(topic)
+        latched = self.latched.get(topic)
+        if latched is not None and latched[0] == c.id:
+            del self.latched[topic]
+
+    # ------------------------------------------------------------------ services
+
+    def _call_service(self, c: ClientSession, op: ops.CallService, now: float) -> None:
+        deadline = now + op.timeout if op.timeout > 0 else float("inf")
+        provider = self.services.get(op.service)
+        if provider is not None and provider[0] in self.clients:
+            rid = f"service_request:{op.service}:{next(self._call_ids)}"
+            self._calls[rid] = _Call(c.id, op.id, op.service, provider[0], deadline, op.fragment_size, op.compression)
+            req = {"op": "call_service", "id": rid, "service": op.service, "args": op.args}
+            self.clients[provider[0]].push(dumps(req))
+        elif self._workspace_service(op.service):
+            n = next(self._call_ids)
+            self._ws_calls[n] = _Call(c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression)
+            self._events.append(ServiceRequested(n, c.id, op.service, op.args))
+        else:
+            self._respond(
+                _Call(c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression),
+                False,
+                f"Service {op.service} does not exist",
+            )
+
+    def _service_response(self, c: ClientSession, op: ops.ServiceResponse) -> None:
+        rid = str(op.id) if op.id is not None else ""
+        call = self._calls.get(rid)
+        if call is None or call.provider != c.id:
+            raise ops.OpError(f"field 'id': expected a pending service_request id, got {op.id!r}", field="id")
+        del self._calls[rid]
+        self._respond(call, op.result, op.values if op.values is not None else {})
+
+    def reply_service(self, call_id: int, ok: bool, values: Any) -> bool:
+        """The workspace's answer to a :class:`ServiceRequested`."""
+        call = self._ws_calls.pop(call_id, None)
+        if call is None:
+            return False
+        self._respond(call, ok, values)
+        return True
+
+    def _unadvertise_service(self, c: ClientSession, name: str, why: str) -> None:
+        c.services.discard(name)
+        if self.services.get(name, (-1, ""))[0] == c.id:
+            del self.services[name]
+        for rid, call in list(self._calls.items()):
+            if call.provider == c.id and call.service == name:
+                del self._calls[rid]
+                self._respond(call, False, why)
+
+    def _respond(self, call: _Call, ok: bool, values: Any) -> None:
+        c = self.clients.get(call.caller)
+        if c is None:
+            return
+        resp: dict[str, Any] = {"op": "service_response", "service": call.service, "values": values, "result": ok}
+        if call.caller_id is not None:
+            resp["id"] = call.caller_id
+        sub = Subscription(call.service, fragment_size=call.fragment_size, compression=call.compression)
+        if call.compression is Compression.CBOR and self.cbor:
+            from sarw_edge.gateway.wire import cbor_dumps
+
+            c.push(cbor_dumps(resp))
+            return
+        text = dumps(resp)
+        if sub.fragment_size and len(text) > sub.fragment_size:
+            for frag in self.fragment(text, sub.fragment_size):
+                c.push(frag)
+        else:
+            c.push(text)
+
+    # ------------------------------------------------------------------ time
+
+    def tick(self, now: float) -> None:
+        """Send queued throttled messages that are due; time out service calls."""
+        for sub_map in self.subscribers.values():
+            for cid, sub in sub_map.items():
+                if sub.pending and now - sub.last_sent >= sub.throttle_s:
+                    sub.last_sent = now
+                    self.clients[cid].push_delivery(sub, sub.pending.popleft())
+                    self.counters["delivered"] += 1
+        for table in (self._calls, self._ws_calls):
+            for k, call in list(table.items()):
+                if now >= call.deadline:
+                    del table[k]  # type: ignore[arg-type]
+                    self._respond(call, False, "Timeout exceeded")
+
+    def next_deadline(self) -> float | None:
+        """When :meth:`tick` next has something to do (``None``: nothing pending)."""
+        t = min(
+            itertools.chain(
+                (d for s in self._all_subs() if (d := s.due()) is not None),
+                (c.deadline for c in self._calls.values()),
+                (c.deadline for c in self._ws_calls.values()),
+            ),
+            default=float("inf"),
+        )
+        return None if t == float("inf") else t
+
+    def _all_subs(self) -> Iterator[Subscription]:
+        for sub_map in self.subscribers.values():
+            yield from sub_map.values()
+
+    # ------------------------------------------------------------------ errors and status
+
+    def fragment(self, text: str, size: int) -> list[str]:
+        return fragments(text, size, f"fragment:{next(self._frag_ids)}")
+
+    def _error(self, c: ClientSession, err: SarwError, op_id: Id) -> None:
+        self.counters["errors"] += 1
+        self._events.append(ClientError(c.id, err))
+        self._status(c, Level.ERROR, str(err), op_id)
+
+    def _status(self, c: ClientSession, level: Level, text: str, op_id: Id) -> None:
+        if c.level is Level.NONE or level > c.level:
+            return
+        st: dict[str, Any] = {"op": "status", "level": ops.LEVEL_NAMES[level], "msg": text}
+        if op_id is not None:
+            st["id"] = op_id
+        c.push(dumps(st))

@@ -1,0 +1,307 @@
+"""ROS messages (rosbridge JSON objects) <-> sarw values, with axes.
+
+Built in: ``geometry_msgs/PoseStamped``, ``Pose``, ``TransformStamped``,
+``tf2_msgs/TFMessage``, ``std_msgs/String``, ``sensor_msgs/CompressedImage``,
+``shape_msgs/Mesh``; type names in ROS 1 (``pkg/Type``) or ROS 2
+(``pkg/msg/Type``) form. Time comes as ``{secs, nsecs}`` or ``{sec,
+nanosec}`` (or a number of seconds) and goes out in the headset's style.
+
+``Axes.UNITY`` values (an app that sends raw Unity values, left-handed, y up)
+are converted here with :mod:`sarw_edge.geometry.unity`, once, on the way in
+and on the way out; ``Axes.ROS`` (ROS#'s standard components, which convert
+themselves) pass as they are. A Unity-axes mesh also swaps its winding.
+"""
+
+from __future__ import annotations
+
+import base64
+import itertools
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+from operator import itemgetter
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sarw_edge.errors import GatewayError
+from sarw_edge.gateway.ops import canonical_type
+from sarw_edge.geometry import (
+    mesh_ros_from_unity,
+    mesh_unity_from_ros,
+    position_ros_from_unity,
+    position_unity_from_ros,
+    quat_ros_from_unity,
+    quat_unity_from_ros,
+)
+from sarw_edge.protocol.frames import Pose
+
+
+class ConversionError(GatewayError):
+    """A ROS message that does not have the fields its type needs."""
+
+    cause = "gateway:conversion"
+
+
+class Axes(StrEnum):
+    ROS = "ros"
+    UNITY = "unity"
+
+
+class TimeStyle(StrEnum):
+    ROS1 = "ros1"  # {secs, nsecs}
+    ROS2 = "ros2"  # {sec, nanosec}
+
+
+POSE_STAMPED = "geometry_msgs/PoseStamped"
+POSE = "geometry_msgs/Pose"
+TRANSFORM_STAMPED = "geometry_msgs/TransformStamped"
+TF_MESSAGE = "tf2_msgs/TFMessage"
+STRING = "std_msgs/String"
+COMPRESSED_IMAGE = "sensor_msgs/CompressedImage"
+MESH = "shape_msgs/Mesh"
+POSE_TYPES = (POSE_STAMPED, POSE, TRANSFORM_STAMPED)
+
+
+@dataclass(frozen=True)
+class StampedPose:
+    """A pose-like message in ROS axes: ``T_<frame_id>_<child>``."""
+
+    pose: Pose
+    frame_id: str = ""
+    stamp: float = 0.0
+    child: str = ""
+
+
+# --------------------------------------------------------------------------- scalars
+
+
+def _num(d: Any, name: str, where: str) -> float:
+    v = d.get(name, 0.0) if isinstance(d, dict) else None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConversionError(f"field {where}.{name!r}: expected a finite number, got {v!r}", field=f"{where}.{name}")
+    return float(v)
+
+
+def _obj(d: Any, name: str, where: str) -> dict[str, Any]:
+    v = d.get(name) if isinstance(d, dict) else None
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise ConversionError(f"field {where}.{name!r}: expected an object, got {v!r}", field=f"{where}.{name}")
+    return v
+
+
+def parse_time(v: Any, where: str = "header.stamp") -> float:
+    """``{secs, nsecs}``, ``{sec, nanosec}`` or seconds as a number."""
+    if v is None:
+        return 0.0
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return float(v)
+    if isinstance(v, dict):
+        if "sec" in v or "nanosec" in v:
+            return _num(v, "sec", where) + _num(v, "nanosec", where) * 1e-9
+        return _num(v, "secs", where) + _num(v, "nsecs", where) * 1e-9
+    raise ConversionError(f"field {where!r}: expected {{secs, nsecs}} or {{sec, nanosec}}, got {v!r}", field=where)
+
+
+def time_msg(t: float, style: TimeStyle) -> dict[str, int]:
+    secs = math.floor(t)
+    nsecs = min(999_999_999, round((t - secs) * 1e9))
+    if style is TimeStyle.ROS2:
+        return {"sec": secs, "nanosec": nsecs}
+    return {"secs": secs, "nsecs": nsecs}
+
+
+def header_msg(frame_id: str, stamp: float, style: TimeStyle, seq: int = 0) -> dict[str, Any]:
+    h: dict[str, Any] = {"stamp": time_msg(stamp, style), "frame_id": frame_id}
+    if style is TimeStyle.ROS1:
+        h["seq"] = seq
+    return h
+
+
+def _header(d: dict[str, Any]) -> tuple[str, float]:
+    h = _obj(d, "header", "msg")
+    fid = h.get("frame_id", "")
+    if not isinstance(fid, str):
+        raise ConversionError(f"field 'header.frame_id': expected a string, got {fid!r}", field="header.frame_id")
+    return fid, parse_time(h.get("stamp"))
+
+
+# --------------------------------------------------------------------------- poses
+
+
+def _vec3(d: dict[str, Any], where: str) -> tuple[float, float, float]:
+    return (_num(d, "x", where), _num(d, "y", where), _num(d, "z", where))
+
+
+def _quat(d: dict[str, Any], where: str) -> tuple[float, float, float, float]:
+    q = np.array([_num(d, "x", where), _num(d, "y", where), _num(d, "z", where), _num(d, "w", where)])
+    n = float(np.linalg.norm(q))
+    if n == 0.0:  # a default-constructed message: no rotation
+        return (0.0, 0.0, 0.0, 1.0)
+    if not 0.5 < n < 1.5:
+        raise ConversionError(f"field {where!r}: expected a unit quaternion, got norm {n:.3g}", field=where)
+    x, y, z, w = (q / n).tolist()
+    return (x, y, z, w)
+
+
+def pose_in(position: tuple[float, float, float], quat: tuple[float, float, float, float], axes: Axes) -> Pose:
+    """A pose as the message holds it -> ROS axes."""
+    if axes is Axes.UNITY:
+        p = position_ros_from_unity(position)
+        q = quat_ros_from_unity(quat)
+        return Pose((float(p[0]), float(p[1]), float(p[2])), (float(q[0]), float(q[1]), float(q[2]), float(q[3])))
+    return Pose(position, quat)
+
+
+def pose_out(pose: Pose, axes: Axes) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A pose in ROS axes -> as the message should hold it."""
+    if axes is Axes.UNITY:
+        return tuple(position_unity_from_ros(pose.position).tolist()), tuple(
+            quat_unity_from_ros(pose.orientation).tolist()
+        )
+    return tuple(pose.position), tuple(pose.orientation)
+
+
+def _pose_obj(d: dict[str, Any], where: str, axes: Axes, pos: str = "position", rot: str = "orientation") -> Pose:
+    return pose_in(_vec3(_obj(d, pos, where), f"{where}.{pos}"), _quat(_obj(d, rot, where), f"{where}.{rot}"), axes)
+
+
+def stamped_pose_from_msg(type_name: str, msg: dict[str, Any], axes: Axes) -> StampedPose:
+    """A ``PoseStamped``, ``Pose`` or ``TransformStamped`` as a pose in ROS axes."""
+    t = canonical_type(type_name)
+    if t == POSE_STAMPED:
+        fid, stamp = _header(msg)
+        return StampedPose(_pose_obj(_obj(msg, "pose", "msg"), "pose", axes), fid, stamp)
+    if t == POSE:
+        return StampedPose(_pose_obj(msg, "msg", axes))
+    if t == TRANSFORM_STAMPED:
+        fid, stamp = _header(msg)
+        child = msg.get("child_frame_id", "")
+        if not isinstance(child, str):
+            raise ConversionError(f"field 'child_frame_id': expected a string, got {child!r}", field="child_frame_id")
+        tf = _obj(msg, "transform", "msg")
+        return StampedPose(_pose_obj(tf, "transform", axes, "translation", "rotation"), fid, stamp, child)
+    raise ConversionError(f"type: expected one of {list(POSE_TYPES)}, got {type_name!r}", field="type")
+
+
+def msg_from_stamped_pose(
+    type_name: str, sp: StampedPose, axes: Axes, style: TimeStyle, seq: int = 0
+) -> dict[str, Any]:
+    """The message of ``type_name`` holding ``sp`` (ROS axes) in ``axes``."""
+    p, q = pose_out(sp.pose, axes)
+    position = {"x": p[0], "y": p[1], "z": p[2]}
+    rotation = {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}
+    t = canonical_type(type_name)
+    if t == POSE:
+        return {"position": position, "orientation": rotation}
+    if t == POSE_STAMPED:
+        return {
+            "header": header_msg(sp.frame_id, sp.stamp, style, seq),
+            "pose": {"position": position, "orientation": rotation},
+        }
+    if t == TRANSFORM_STAMPED:
+        return {
+            "header": header_msg(sp.frame_id, sp.stamp, style, seq),
+            "child_frame_id": sp.child,
+            "transform": {"translation": position, "rotation": rotation},
+        }
+    raise ConversionError(f"type: expected one of {list(POSE_TYPES)}, got {type_name!r}", field="type")
+
+
+def tf_from_msg(msg: dict[str, Any], axes: Axes) -> list[StampedPose]:
+    """A ``tf2_msgs/TFMessage``: one pose per transform (``child`` names it)."""
+    tfs = msg.get("transforms", [])
+    if not isinstance(tfs, list):
+        raise ConversionError(f"field 'transforms': expected a list, got {type(tfs).__name__}", field="transforms")
+    return [stamped_pose_from_msg(TRANSFORM_STAMPED, t if isinstance(t, dict) else {}, axes) for t in tfs]
+
+
+def msg_from_tf(poses: list[StampedPose], axes: Axes, style: TimeStyle) -> dict[str, Any]:
+    return {"transforms": [msg_from_stamped_pose(TRANSFORM_STAMPED, p, axes, style) for p in poses]}
+
+
+# --------------------------------------------------------------------------- other types
+
+
+def string_from_msg(msg: dict[str, Any]) -> str:
+    v = msg.get("data", "")
+    if not isinstance(v, str):
+        raise ConversionError(f"field 'data': expected a string, got {v!r}", field="data")
+    return v
+
+
+def bytes_field(v: Any, where: str) -> bytes:
+    """``uint8[]`` as rosbridge sends it: a base64 string (or a list of ints)."""
+    if isinstance(v, str):
+        try:
+            return base64.b64decode(v, validate=True)
+        except ValueError:
+            raise ConversionError(f"field {where!r}: expected base64, got {v[:40]!r}", field=where) from None
+    if isinstance(v, list):
+        try:
+            return bytes(v)
+        except (TypeError, ValueError):
+            raise ConversionError(f"field {where!r}: expected bytes 0..255", field=where) from None
+    raise ConversionError(f"field {where!r}: expected a base64 string, got {type(v).__name__}", field=where)
+
+
+@dataclass(frozen=True)
+class CompressedImageMsg:
+    format: str
+    data: bytes
+    frame_id: str = ""
+    stamp: float = 0.0
+
+
+def compressed_image_from_msg(msg: dict[str, Any]) -> CompressedImageMsg:
+    fid, stamp = _header(msg)
+    fmt = msg.get("format", "")
+    if not isinstance(fmt, str):
+        raise ConversionError(f"field 'format': expected a string, got {fmt!r}", field="format")
+    fmt = "png" if "png" in fmt.lower() else "jpeg"
+    return CompressedImageMsg(fmt, bytes_field(msg.get("data", ""), "data"), fid, stamp)
+
+
+def mesh_from_msg(msg: dict[str, Any], axes: Axes) -> tuple[NDArray[np.float32], NDArray[np.uint32]]:
+    """A ``shape_msgs/Mesh``: ``(n, 3)`` float32 vertices and ``(m, 3)`` uint32
+    faces in ROS axes (a Unity mesh converted, its winding swapped)."""
+    verts = msg.get("vertices", [])
+    tris = msg.get("triangles", [])
+    if not isinstance(verts, list) or not isinstance(tris, list):
+        raise ConversionError("fields 'vertices', 'triangles': expected lists", field="vertices")
+    try:
+        v = np.fromiter(
+            itertools.chain.from_iterable(map(itemgetter("x", "y", "z"), verts)), dtype=np.float64, count=3 * len(verts)
+        ).reshape(-1, 3)
+        f = np.fromiter(
+            itertools.chain.from_iterable(map(itemgetter("vertex_indices"), tris)), dtype=np.int64, count=3 * len(tris)
+        ).reshape(-1, 3)
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConversionError(
+            f"field 'vertices'/'triangles': expected {{x, y, z}} points and 3 vertex_indices, got {err}",
+            field="vertices",
+        ) from None
+    if not np.all(np.isfinite(v)):
+        raise ConversionError("field 'vertices': expected finite numbers", field="vertices")
+    if f.size and (f.min() < 0 or f.max() >= len(v)):
+        raise ConversionError(
+            f"field 'triangles': expected indices in [0, {len(v)}), got {f.min()}..{f.max()}", field="triangles"
+        )
+    if axes is Axes.UNITY:
+        v, f = mesh_ros_from_unity(v, f)
+    return v.astype("<f4"), f.astype("<u4")
+
+
+def msg_from_mesh(vertices: NDArray[Any], faces: NDArray[Any], axes: Axes) -> dict[str, Any]:
+    """A ``shape_msgs/Mesh`` from ROS-axes arrays (for tests and echoes)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    if axes is Axes.UNITY:
+        v, f = mesh_unity_from_ros(v, f)
+    return {
+        "triangles": [{"vertex_indices": t} for t in f.tolist()],
+        "vertices": [{"x": x, "y": y, "z": z} for x, y, z in v.tolist()],
+    }

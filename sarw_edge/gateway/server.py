@@ -1,0 +1,272 @@
+"""Runners of the rosbridge :class:`~sarw_edge.gateway.hub.Hub`.
+
+* :class:`WebSocketServer`: the real thing, a thin asyncio adapter around the
+  hub (``websockets.asyncio.server.serve``) on an event loop in a background
+  thread of the node's process. Every hub call runs on the loop's thread;
+  the node thread hands work over with :meth:`submit`
+  (``loop.call_soon_threadsafe``) and gets the hub's events through the
+  ``on_events`` callback (the node posts them to its bus inbox).
+* :class:`InlineRunner`: no sockets; the hub runs on the caller's thread.
+  Used under the lockstep driver and in unit tests, which attach clients
+  with :meth:`InlineRunner.connect`.
+
+Robustness (issue 6): each client's outbox is bounded (the oldest dropped
+and counted, see :class:`~sarw_edge.gateway.session.ClientSession`), the
+WebSocket pings every ``ping_interval_s`` and closes a connection whose pong
+does not come within ``ping_timeout_s`` (half-open links after a Wi-Fi drop),
+and a frame over ``max_message_bytes`` closes the connection with code 1009
+and a reason naming the sizes. Security: an optional set of tokens, taken from
+the URL query (``?token=...``) or an ``Authorization: Bearer`` header
+(anything else gets HTTP 401), and TLS when a certificate and key are given.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import logging
+import ssl
+import threading
+import urllib.parse
+from collections.abc import Callable
+from dataclasses import dataclass
+from http import HTTPStatus
+from typing import Any
+
+from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+
+from sarw_edge.errors import ConfigError, GatewayError
+from sarw_edge.gateway.hub import Event, Hub
+from sarw_edge.gateway.session import ClientSession
+
+HubCall = Callable[[Hub, float], object]
+EventSink = Callable[[list[Event]], None]
+
+log = logging.getLogger("sarw_edge.gateway")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    host: str = "127.0.0.1"
+    port: int = 9090
+    ping_interval_s: float = 5.0
+    ping_timeout_s: float = 5.0
+    max_message_bytes: int = 10_000_000
+    tokens: tuple[str, ...] = ()
+    tls_cert: str = ""
+    tls_key: str = ""
+    #: permessage-deflate (costs CPU per message; off by default)
+    compression: bool = False
+    tick_s: float = 0.005
+
+
+def token_ok(path: str, authorization: str | None, tokens: tuple[str, ...]) -> bool:
+    """Whether the URL query's ``token`` or a Bearer header holds one of ``tokens``."""
+    given: list[str] = urllib.parse.parse_qs(urllib.parse.urlsplit(path).query).get("token", [])
+    if authorization and authorization.lower().startswith("bearer "):
+        given.append(authorization[7:].strip())
+    return any(hmac.compare_digest(g.encode(), t.encode()) for g in given for t in tokens)
+
+
+def tls_context(cert: str, key: str) -> ssl.SSLContext:
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    try:
+        ctx.load_cert_chain(cert, key)
+    except (OSError, ssl.SSLError) as err:
+        raise ConfigError(f"tls_cert/tls_key: cannot load {cert!r} / {key!r}: {err}", field="tls_cert") from err
+    return ctx
+
+
+class InlineRunner:
+    """The hub on the caller's thread (no sockets). ``connect`` gives sessions
+    that tests drive by hand."""
+
+    def __init__(self, hub: Hub, clock: Callable[[], float], on_events: EventSink) -> None:
+        self.hub = hub
+        self.clock = clock
+        self.on_events = on_events
+
+    def submit(self, fn: HubCall) -> None:
+        fn(self.hub, self.clock())
+        self.flush()
+
+    def flush(self) -> None:
+        self.hub.take_ready()
+        ev = self.hub.take_events()
+        if ev:
+            self.on_events(ev)
+
+    def connect(self, peer: str = "inline") -> ClientSession:
+        return self.hub.open_client(peer)
+
+    def stop(self) -> None:
+        for c in list(self.hub.clients.values()):
+            c.close(self.clock())
+        self.flush()
+
+
+class _Conn:
+    __slots__ = ("client", "wake", "ws")
+
+    def __init__(self, ws: ServerConnection, client: ClientSession) -> None:
+        self.ws = ws
+        self.client = client
+        self.wake = asyncio.Event()
+
+
+class WebSocketServer:
+    """The hub behind a WebSocket server on its own thread and event loop."""
+
+    def __init__(self, hub: Hub, config: ServerConfig, clock: Callable[[], float], on_events: EventSink) -> None:
+        self.hub = hub
+        self.config = config
+        self.clock = clock
+        self.on_events = on_events
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.port = config.port
+        self._thread: threading.Thread | None = None
+        self._started = threading.Event()
+        self._stop: asyncio.Event | None = None
+        self._error: BaseException | None = None
+        self._conns: dict[int, _Conn] = {}
+        self.refused = 0
+
+    # ------------------------------------------------------------------ node thread
+
+    def start(self, timeout: float = 10.0) -> None:
+        """Start the loop thread and bind; raises :class:`GatewayError` when the
+        server cannot listen (port in use, bad certificate)."""
+        ctx = tls_context(self.config.tls_cert, self.config.tls_key) if self.config.tls_cert else None
+        self._thread = threading.Thread(target=self._run, args=(ctx,), name="gateway-ws", daemon=True)
+        self._thread.start()
+        if not self._started.wait(timeout):
+            raise GatewayError(f"websocket server on {self.config.host}:{self.config.port}: did not start")
+        if self._error is not None:
+            raise GatewayError(
+                f"websocket server on {self.config.host}:{self.config.port}: {self._error}", field="port"
+            ) from self._error
+
+    def submit(self, fn: HubCall) -> None:
+        """Run ``fn(hub, now)`` on the loop thread (thread-safe)."""
+        loop = self.loop
+        if loop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                loop.call_soon_threadsafe(self._call, fn)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        loop, stop = self.loop, self._stop
+        if loop is not None and stop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):
+                loop.call_soon_threadsafe(stop.set)
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    # ------------------------------------------------------------------ loop thread
+
+    def _run(self, ctx: ssl.SSLContext | None) -> None:
+        loop = asyncio.new_event_loop()
+        self.loop = loop
+        try:
+            loop.run_until_complete(self._main(ctx))
+        except BaseException as err:  # reported to start()
+            self._error = err
+        finally:
+            self._started.set()
+            loop.close()
+
+    async def _main(self, ctx: ssl.SSLContext | None) -> None:
+        self._stop = asyncio.Event()
+        cfg = self.config
+        server: Server = await serve(
+            self._handler,
+            cfg.host,
+            cfg.port,
+            ssl=ctx,
+            process_request=self._process_request if cfg.tokens else None,
+            compression="deflate" if cfg.compression else None,
+            ping_interval=cfg.ping_interval_s or None,
+            ping_timeout=cfg.ping_timeout_s or None,
+            max_size=cfg.max_message_bytes,
+            max_queue=64,
+            server_header="sarw-edge-gateway",
+        )
+        self.port = int(next(iter(server.sockets)).getsockname()[1])
+        self._started.set()
+        ticker = asyncio.create_task(self._ticker())
+        try:
+            await self._stop.wait()
+        finally:
+            ticker.cancel()
+            server.close()
+            await server.wait_closed()
+            now = self.clock()
+            for conn in list(self._conns.values()):
+                conn.client.close(now)
+            self._flush()
+
+    def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        if token_ok(request.path, request.headers.get("Authorization"), self.config.tokens):
+            return None
+        self.refused += 1
+        log.warning("refused a connection from %s: missing or wrong token", connection.remote_address)
+        return connection.respond(HTTPStatus.UNAUTHORIZED, "missing or wrong token\n")
+
+    def _call(self, fn: HubCall) -> None:
+        try:
+            fn(self.hub, self.clock())
+        finally:
+            self._flush()
+
+    def _flush(self) -> None:
+        ev = self.hub.take_events()
+        if ev:
+            self.on_events(ev)
+        for cid in self.hub.take_ready():
+            conn = self._conns.get(cid)
+            if conn is not None:
+                conn.wake.set()
+
+    async def _ticker(self) -> None:
+        while True:
+            await asyncio.sleep(self.config.tick_s)
+            if self.hub.next_deadline() is not None:
+                self._call(lambda hub, now: hub.tick(now))
+
+    async def _handler(self, ws: ServerConnection) -> None:
+        peer = str(ws.remote_address)
+        client = self.hub.open_client(peer)
+        conn = _Conn(ws, client)
+        self._conns[client.id] = conn
+        writer = asyncio.create_task(self._writer(conn))
+        try:
+            async for message in ws:
+                now = self.clock()
+                if isinstance(message, str):
+                    client.receive_text(message, now)
+                else:
+                    client.receive_binary(bytes(message), now)
+                self._flush()
+        except ConnectionClosed:
+            pass
+        finally:
+            writer.cancel()
+            self._conns.pop(client.id, None)
+            client.close(self.clock())
+            self._flush()
+
+    async def _writer(self, conn: _Conn) -> None:
+        ws, client = conn.ws, conn.client
+        try:
+            while True:
+                await conn.wake.wait()
+                conn.wake.clear()
+                for item in client.data_to_send():
+                    await ws.send(item)
+        except ConnectionClosed:
+            pass
+
+    def stats(self) -> dict[str, Any]:
+        return {"connections": len(self._conns), "refused": self.refused}

@@ -1,0 +1,157 @@
+"""Per-connection state of the rosbridge core: the bounded outbox, the
+client's subscriptions (with throttling) and what it advertised.
+
+A :class:`ClientSession` is what an adapter holds for one WebSocket: it feeds
+``receive_text`` / ``receive_binary`` with what arrived and sends what
+``data_to_send`` returns (``str`` as text frames, ``bytes`` as binary
+frames). All routing happens in the :class:`~sarw_edge.gateway.hub.Hub`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from sarw_edge.gateway.ops import Compression, Id, Level, Subscribe
+from sarw_edge.gateway.wire import Reassembler
+
+if TYPE_CHECKING:
+    from sarw_edge.gateway.hub import Hub
+
+Outgoing = str | bytes
+
+
+@dataclass
+class Delivery:
+    """One message on a topic, encoded lazily and at most once per form, so
+    that a message to many subscribers costs one encoding."""
+
+    topic: str
+    msg_json: str
+    msg: dict[str, Any] | None = None
+    _text: str | None = None
+    _cbor: bytes | None = None
+
+    def text(self) -> str:
+        if self._text is None:
+            from sarw_edge.gateway.wire import publish_text
+
+            self._text = publish_text(self.topic, self.msg_json)
+        return self._text
+
+    def as_dict(self) -> dict[str, Any]:
+        if self.msg is None:
+            import json
+
+            self.msg = json.loads(self.msg_json)
+        return self.msg
+
+    def cbor(self) -> bytes:
+        if self._cbor is None:
+            from sarw_edge.gateway.wire import cbor_dumps
+
+            self._cbor = cbor_dumps({"op": "publish", "topic": self.topic, "msg": self.as_dict()})
+        return self._cbor
+
+
+@dataclass
+class Subscription:
+    """A client's subscription to one topic: every ``subscribe`` id it sent,
+    merged as the reference server does (smallest throttle, largest queue)."""
+
+    topic: str
+    options: dict[Id, Subscribe] = field(default_factory=dict)
+    throttle_s: float = 0.0
+    queue_length: int = 0
+    fragment_size: int = 0
+    compression: Compression = Compression.NONE
+    type: str = ""
+    last_sent: float = -math.inf
+    pending: deque[Delivery] = field(default_factory=deque)
+
+    def merge(self) -> None:
+        opts = list(self.options.values())
+        self.throttle_s = min(o.throttle_rate for o in opts) / 1000.0
+        self.queue_length = max(o.queue_length for o in opts)
+        frags = [o.fragment_size for o in opts if o.fragment_size > 0]
+        self.fragment_size = min(frags) if frags else 0
+        self.compression = opts[-1].compression
+        self.type = next((o.type for o in reversed(opts) if o.type), "")
+        if self.queue_length > 0:
+            self.pending = deque(self.pending, maxlen=self.queue_length)
+        else:
+            self.pending = deque()
+
+    def offer(self, d: Delivery, now: float) -> bool:
+        """Whether ``d`` goes out now; otherwise it is queued (newest kept)
+        or dropped by the throttle."""
+        if self.throttle_s <= 0.0 or now - self.last_sent >= self.throttle_s:
+            self.last_sent = now
+            return True
+        if self.queue_length > 0:
+            self.pending.append(d)
+        return False
+
+    def due(self) -> float | None:
+        return self.last_sent + self.throttle_s if self.pending else None
+
+
+class ClientSession:
+    """One rosbridge client. Create it with :meth:`Hub.open_client`."""
+
+    def __init__(self, hub: Hub, client_id: int, queue_limit: int, max_message_bytes: int) -> None:
+        self.hub = hub
+        self.id = client_id
+        self.outbox: deque[Outgoing] = deque(maxlen=max(1, queue_limit))
+        #: messages dropped because the outbox was full (oldest first)
+        self.dropped = 0
+        self.sent = 0
+        self.received = 0
+        self.level = Level.NONE
+        self.subs: dict[str, Subscription] = {}
+        self.advertised: dict[str, str] = {}
+        self.latching: set[str] = set()
+        self.services: set[str] = set()
+        self.reassembler = Reassembler(max_message_bytes)
+        self.closed = False
+        #: a label the adapter may set (peer address), for logs
+        self.peer = ""
+
+    # ------------------------------------------------------------------ adapter side
+
+    def receive_text(self, text: str, now: float) -> None:
+        self.hub.receive(self, text, now)
+
+    def receive_binary(self, data: bytes, now: float) -> None:
+        self.hub.receive(self, data, now)
+
+    def data_to_send(self) -> list[Outgoing]:
+        """Everything queued for this client, oldest first (and the queue emptied)."""
+        out = list(self.outbox)
+        self.outbox.clear()
+        self.sent += len(out)
+        return out
+
+    def close(self, now: float) -> None:
+        self.hub.close_client(self, now)
+
+    # ------------------------------------------------------------------ hub side
+
+    def push(self, item: Outgoing) -> None:
+        if len(self.outbox) == self.outbox.maxlen:
+            self.dropped += 1
+        self.outbox.append(item)
+        self.hub._ready.add(self.id)
+
+    def push_delivery(self, sub: Subscription, d: Delivery) -> None:
+        if sub.compression is Compression.CBOR and self.hub.cbor:
+            self.push(d.cbor())
+            return
+        text = d.text()
+        if sub.fragment_size and len(text) > sub.fragment_size:
+            for frag in self.hub.fragment(text, sub.fragment_size):
+                self.push(frag)
+        else:
+            self.push(text)

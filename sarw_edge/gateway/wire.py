@@ -1,0 +1,182 @@
+"""rosbridge v2 on the wire: WebSocket payloads to JSON objects and back.
+
+Incoming, as the reference server tolerates it (notes/rosbridge-and-ros-sharp.md):
+
+* text frames holding JSON, and binary frames holding JSON text (ROS# sends
+  binary frames) or a CBOR map;
+* several JSON objects in one frame, fields in any order, ``"id": null``.
+
+Outgoing JSON is compact and ASCII-only (``\\uXXXX`` escapes), which ROS#
+decodes as ASCII. ``cbor`` replies are binary frames encoded with ``cbor2``
+when it is installed (:data:`HAVE_CBOR`); without it a ``cbor`` subscription
+falls back to JSON.
+
+Big outgoing messages are split into ``fragment`` ops
+(:func:`fragments`); incoming fragments are put back together by a
+:class:`Reassembler`, bounded in bytes and in pending messages.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+from sarw_edge.errors import GatewayError
+
+_cbor2: Any
+try:  # cbor2 arrives with autobahn (roslibpy's dependency); optional here
+    import cbor2 as _cbor2
+except ImportError:  # pragma: no cover - depends on the environment
+    _cbor2 = None
+
+HAVE_CBOR = _cbor2 is not None
+
+_decoder = json.JSONDecoder()
+_encoder = json.JSONEncoder(ensure_ascii=True, separators=(",", ":"), allow_nan=False)
+
+
+class WireError(GatewayError):
+    """A payload that is not rosbridge JSON (or CBOR)."""
+
+    cause = "gateway:wire"
+
+
+def dumps(obj: Any) -> str:
+    """Compact ASCII-only JSON; NaN and infinities are refused (not JSON)."""
+    try:
+        return _encoder.encode(obj)
+    except (TypeError, ValueError) as err:
+        raise WireError(f"message: expected JSON-serialisable values, got {err}", field="msg") from err
+
+
+def decode_text(text: str) -> list[dict[str, Any]]:
+    """Every JSON object in ``text`` (usually one). Raises :class:`WireError`
+    naming what came when the text is not a sequence of JSON objects."""
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as err:
+        if err.msg != "Extra data":
+            raise WireError(
+                f"frame: expected JSON, got {_shown(text)} ({err.msg} at {err.pos})", field="frame"
+            ) from None
+        return _decode_many(text)
+    if not isinstance(obj, dict):
+        raise WireError(f"frame: expected a JSON object, got {type(obj).__name__}", field="frame")
+    return [obj]
+
+
+def _decode_many(text: str) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    pos, n = 0, len(text)
+    while True:
+        while pos < n and text[pos] in " \t\r\n":
+            pos += 1
+        if pos >= n:
+            return out
+        try:
+            obj, pos = _decoder.raw_decode(text, pos)
+        except json.JSONDecodeError as err:
+            raise WireError(
+                f"frame: expected JSON, got {_shown(text)} ({err.msg} at {err.pos})", field="frame"
+            ) from None
+        if not isinstance(obj, dict):
+            raise WireError(f"frame: expected a JSON object, got {type(obj).__name__}", field="frame")
+        out.append(obj)
+
+
+def decode_binary(data: bytes) -> list[dict[str, Any]]:
+    """A binary frame: JSON text (ROS#) or, failing that, one CBOR map."""
+    head = data.lstrip()[:1]
+    if head == b"{":
+        try:
+            return decode_text(data.decode("utf-8"))
+        except UnicodeDecodeError as err:
+            raise WireError(f"frame: expected UTF-8 JSON, got undecodable byte at {err.start}", field="frame") from None
+    if _cbor2 is None:
+        raise WireError("frame: expected JSON in a binary frame (CBOR needs cbor2, not installed)", field="frame")
+    try:
+        obj = _cbor2.loads(data)
+    except Exception as err:  # cbor2 raises several types
+        raise WireError(f"frame: expected JSON or CBOR, got {_shown(data)} ({err})", field="frame") from None
+    if not isinstance(obj, dict):
+        raise WireError(f"frame: expected a CBOR map, got {type(obj).__name__}", field="frame")
+    return [obj]
+
+
+def cbor_dumps(obj: Any) -> bytes:
+    if _cbor2 is None:
+        raise WireError("compression 'cbor': cbor2 is not installed", field="compression")
+    data: bytes = _cbor2.dumps(obj)
+    return data
+
+
+def publish_text(topic: str, msg_json: str) -> str:
+    """The outgoing ``publish`` op: only op, topic and msg, as the reference server."""
+    return '{"op":"publish","topic":' + dumps(topic) + ',"msg":' + msg_json + "}"
+
+
+def fragments(text: str, size: int, frag_id: str) -> list[str]:
+    """``text`` split into ``fragment`` ops of at most ``size`` characters of data."""
+    if size <= 0:
+        raise WireError(f"fragment_size: expected > 0, got {size}", field="fragment_size")
+    parts = [text[i : i + size] for i in range(0, len(text), size)] or [""]
+    total = len(parts)
+    fid = dumps(frag_id)
+    return [
+        '{"op":"fragment","id":' + fid + ',"data":' + dumps(p) + ',"num":' + str(i) + ',"total":' + str(total) + "}"
+        for i, p in enumerate(parts)
+    ]
+
+
+@dataclass
+class _Partial:
+    total: int
+    parts: dict[int, str] = field(default_factory=dict)
+    size: int = 0
+
+
+class Reassembler:
+    """Puts ``fragment`` ops back together, per sender.
+
+    At most ``max_pending`` messages are in progress (the oldest is dropped)
+    and a message may hold at most ``max_bytes`` characters.
+    """
+
+    def __init__(self, max_bytes: int, max_pending: int = 16) -> None:
+        self.max_bytes = max_bytes
+        self.max_pending = max_pending
+        self._partial: OrderedDict[str, _Partial] = OrderedDict()
+        self.dropped = 0
+
+    def add(self, frag_id: str, data: str, num: int, total: int) -> str | None:
+        """Add one fragment; returns the whole text when the last one arrives."""
+        if total < 1 or not 0 <= num < total:
+            raise WireError(f"fragment num/total: expected 0 <= num < total, got {num}/{total}", field="num")
+        p = self._partial.get(frag_id)
+        if p is None or p.total != total:
+            p = _Partial(total)
+            self._partial[frag_id] = p
+            while len(self._partial) > self.max_pending:
+                self._partial.popitem(last=False)
+                self.dropped += 1
+        if num not in p.parts:
+            p.size += len(data)
+        p.parts[num] = data
+        if p.size > self.max_bytes:
+            del self._partial[frag_id]
+            raise WireError(
+                f"fragment {frag_id!r}: message exceeds max_message_bytes ({p.size} > {self.max_bytes})",
+                field="data",
+                cause="gateway:too_big",
+            )
+        if len(p.parts) < total:
+            return None
+        del self._partial[frag_id]
+        return "".join(p.parts[i] for i in range(total))
+
+
+def _shown(data: str | bytes, n: int = 60) -> str:
+    s = repr(data[:n])
+    return s + ("..." if len(data) > n else "")
