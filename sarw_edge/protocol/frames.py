@@ -294,6 +294,23 @@ class CameraInfo(Frame):
     distortion: list[float] = field(default_factory=list)
 
 
+@frame("robot_command")
+class RobotCommand(Frame):
+    """A motion command to a mobile base (as ROS's nav goal or cmd_vel would be):
+    follow ``path`` (waypoints x, y, z in ``frame_id``, usually ``map``; z is
+    ignored by a ground base) at up to ``max_speed`` m/s (0: the base's own
+    limit), or, when ``path`` is empty, drive the body twist ``linear`` (m/s)
+    and ``angular`` (rad/s); an empty path with a zero twist stops."""
+
+    header: Header
+    robot_id: str
+    path: list[Vec3] = field(default_factory=list)
+    max_speed: float = 0.0
+    linear: float = 0.0
+    angular: float = 0.0
+    goal_id: str = ""
+
+
 # --------------------------------------------------------------------------- holograms
 
 

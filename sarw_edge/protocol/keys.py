@@ -18,6 +18,7 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/robot/<robot_id>/camera_info     CameraInfo
     sarw/<ws>/robot/<robot_id>/color_aug       Image with holograms
     sarw/<ws>/robot/<robot_id>/labels          Image (labels16)
+    sarw/<ws>/robot/<robot_id>/cmd             RobotCommand (to the robot's base)
     sarw/<ws>/tf/<source_id>                   Transforms
     sarw/<ws>/hologram/<hologram_id>/state     HologramStates (that one)
     sarw/<ws>/hologram/<hologram_id>/move      HologramMove (by its holder)
@@ -36,6 +37,7 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/presence/<device_id>/<node_id>   NodePresence
     sarw/<ws>/ros/<topic...>                   RosMessage (rosbridge pass-through)
     sarw/<ws>/game/events                      GameEvent
+    sarw/<ws>/sim/human/<human_id>/truth       HeadPose in map: a simulated human's true head (simulation only)
 """
 
 from __future__ import annotations
@@ -66,6 +68,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "robot.camera_info": ("robot/{robot_id}/camera_info", ("camera_info",)),
     "robot.color_aug": ("robot/{robot_id}/color_aug", ("image",)),
     "robot.labels": ("robot/{robot_id}/labels", ("image",)),
+    "robot.cmd": ("robot/{robot_id}/cmd", ("robot_command",)),
     "tf": ("tf/{source_id}", ("transforms",)),
     "hologram.state": ("hologram/{hologram_id}/state", ("hologram_states",)),
     "hologram.move": ("hologram/{hologram_id}/move", ("hologram_move",)),
@@ -84,6 +87,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "presence": ("presence/{device_id}/{node_id}", ("node_presence",)),
     "ros": ("ros/{topic}", ("ros_message",)),
     "game.events": ("game/events", ("game_event",)),
+    "sim.human": ("sim/human/{human_id}/truth", ("head_pose",)),
 }
 
 
