@@ -208,7 +208,7 @@ class _Section:
     def get(self, key: str, check: Callable[[Any, str], Any], default: Any = ..., *, required: bool = False) -> Any:
         if key not in self.data or (self.data[key] is None and not required and default is not ...):
             if required or default is ...:
-                raise self.loc.error(self.where, f"required field {key!r} missing")
+                raise self.loc.error(self._at(key), "required field missing")
             return default
         return check(self.data[key], self._at(key))
 

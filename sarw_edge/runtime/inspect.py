@@ -162,19 +162,18 @@ def inspect(
         nonlocal seen
         if count and seen >= count:
             return
-        seen += 1
         if rate:
             window[key] = window.get(key, 0) + 1
-            return
-        if raw:
+        elif raw:
             out(f"{key} {enc or '-'} {len(data)} bytes")
-            return
-        try:
-            frame: Frame = decode_sample(key, data)
-        except ProtocolError as err:
-            print(f"error: {key}: [{err.cause}] {err}", file=sys.stderr, flush=True)
-            return
-        out(to_json(frame))
+        else:
+            try:
+                frame: Frame = decode_sample(key, data)
+            except ProtocolError as err:  # a bad frame is reported, not counted
+                print(f"error: {key}: [{err.cause}] {err}", file=sys.stderr, flush=True)
+                return
+            out(to_json(frame))
+        seen += 1
 
     bus = open_bus("inspect", client_settings(settings))
     try:

@@ -102,6 +102,11 @@ def run_node_process(args: NodeSpecArgs, settings: Any) -> int:
 
     log = logging.getLogger("sarw_edge.node")
     try:
+        for value, what in ((args.workspace, "--workspace"), (args.device_id, "--device"), (args.node_id, "--id")):
+            try:
+                keys.check_id(value, what)
+            except SarwError as err:
+                raise ConfigError(err.message, field=what) from None
         cls = node_class(args.kind)
         load_params(cls, args.params, f"{args.node_id}.params")  # fail before opening a session
         if args.health_hz <= 0:

@@ -1,0 +1,5 @@
+# expect: device @ 4
+workspace: lab
+device: d1
+device: d2
+nodes: []

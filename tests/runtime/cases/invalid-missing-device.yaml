@@ -1,0 +1,3 @@
+# expect: device @ 2
+workspace: lab
+nodes: []

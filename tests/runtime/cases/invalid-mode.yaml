@@ -1,0 +1,6 @@
+# expect: zenoh.mode @ 5
+workspace: lab
+device: d1
+zenoh:
+  mode: broker
+nodes: []

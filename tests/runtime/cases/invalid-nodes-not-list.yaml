@@ -1,0 +1,5 @@
+# expect: nodes @ 4
+workspace: lab
+device: d1
+nodes:
+  id: e1

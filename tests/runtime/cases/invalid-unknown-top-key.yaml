@@ -1,0 +1,4 @@
+# expect: workspaces @ 2
+workspaces: lab
+device: d1
+nodes: []

@@ -1,0 +1,4 @@
+# expect: <yaml> @ 4
+workspace: lab
+device: d1
+  nodes: []
