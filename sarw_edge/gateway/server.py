@@ -102,6 +102,18 @@ class InlineRunner:
     def connect(self, peer: str = "inline") -> ClientSession:
         return self.hub.open_client(peer)
 
+    def feed(self, client: ClientSession, data: str | bytes) -> None:
+        """What a client sent, then the resulting events to the node."""
+        if isinstance(data, str):
+            client.receive_text(data, self.clock())
+        else:
+            client.receive_binary(data, self.clock())
+        self.flush()
+
+    def disconnect(self, client: ClientSession) -> None:
+        client.close(self.clock())
+        self.flush()
+
     def stop(self) -> None:
         for c in list(self.hub.clients.values()):
             c.close(self.clock())

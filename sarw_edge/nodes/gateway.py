@@ -457,19 +457,20 @@ class Gateway(Node[GatewayParams]):
     def _pass_out(self, ev: ClientPublished, now: float) -> None:
         if not self.params.pass_through:
             return
+        name = ev.topic.strip("/")  # the key's id: a ROS name without its leading slash
         try:
-            k = self.key("ros", topic=ev.topic.strip("/"))
+            k = self.key("ros", topic=name)
         except KeyExprError:
             self.count("ros_unkeyable")
             return
         self.count("ros_out")
-        self.publish(k, RosMessage(self.header(stream="ros"), ev.topic, ev.type, ev.msg_json))
+        self.publish(k, RosMessage(self.header(stream="ros"), name, ev.type, ev.msg_json))
 
     def on_ros(self, key: str, frame: RosMessage) -> None:
         if frame.header.source == self.source:
             return  # our own publication, already delivered to our clients
         self.count("ros_in")
-        topic, text = frame.topic, frame.msg_json
+        topic, text = "/" + frame.topic.strip("/"), frame.msg_json
         if self.hub.has_subscribers(topic):
             self.runner.submit(lambda hub, now: hub.publish(topic, text, now))
 
