@@ -251,6 +251,16 @@ class Coordinator:
     def __len__(self) -> int:
         return len(self._rows)
 
+    def flush(self, now: float) -> list[Effect]:
+        """The coalesced poses now, whatever the interval (before a clean stop)."""
+        if not self._dirty:
+            return []
+        rows = self._rows
+        out: list[Effect] = [FlushPoses(tuple((h, rows[h].pose, rows[h].version) for h in self._dirty))]
+        self._dirty = {}
+        self._last_flush = now
+        return out
+
     # ------------------------------------------------------------------ the entry point
 
     def handle(self, event: Event, now: float) -> list[Effect]:
@@ -507,10 +517,7 @@ class Coordinator:
     def _tick(self, ev: Tick, now: float) -> list[Effect]:
         out: list[Effect] = []
         if self._dirty and now - self._last_flush >= self.config.flush_interval_s:
-            rows = self._rows
-            out.append(FlushPoses(tuple((h, rows[h].pose, rows[h].version) for h in self._dirty)))
-            self._dirty = {}
-            self._last_flush = now
+            out.extend(self.flush(now))
         elif not self._dirty:
             self._last_flush = now
         if now - self._last_keepalive >= self.config.keepalive_s:

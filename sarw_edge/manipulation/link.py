@@ -1,0 +1,132 @@
+"""A :class:`ClaimClient` wired to a node: requests sent with ``node.request``,
+ownership events subscribed, retries sent from the node's tick.
+
+::
+
+    class Robot(Node[...]):
+        def start(self) -> None:
+            self.claims = ClaimLink(self, AgentKind.ROBOT, on_change=self.on_claim)
+        def tick(self, now: float) -> None:
+            self.claims.tick(now)
+        def on_claim(self, view: ClaimView) -> None:
+            if view.status is ClaimStatus.GRANTED: ...
+
+Any object with the node's ``workspace``, ``node_id``, ``source``,
+``token_key``, ``clock``, ``request`` and ``subscribe`` works (the gateway
+passes its per-connection agent id and token).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from sarw_edge.manipulation.client import ClaimClient, ClaimStatus, ClaimView, Outgoing
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import AgentKind, Frame, Pose
+
+
+class _Clock(Protocol):
+    def now(self) -> float: ...
+
+
+class NodeLike(Protocol):
+    @property
+    def workspace(self) -> str: ...
+    @property
+    def node_id(self) -> str: ...
+    @property
+    def source(self) -> str: ...
+    @property
+    def token_key(self) -> str: ...
+
+    clock: Any
+
+    def request(
+        self,
+        keyexpr: str,
+        payload: Frame | None,
+        on_reply: Callable[[list[tuple[str, Frame]]], None],
+        timeout: float = 2.0,
+    ) -> None: ...
+
+    def subscribe(self, keyexpr: str, expected: Any, handler: Callable[[str, Any], None]) -> Any: ...
+
+
+class ClaimLink:
+    """Claims of one agent over a node's bus. ``on_change(view)`` is called on
+    the node's thread whenever a hologram's status changes."""
+
+    def __init__(
+        self,
+        node: NodeLike,
+        agent_kind: AgentKind,
+        priority: int = 0,
+        on_change: Callable[[ClaimView], None] | None = None,
+        agent_id: str | None = None,
+        token: str | None = None,
+        retry_s: float = 0.03,
+        timeout_s: float = 3.0,
+        request_timeout_s: float = 2.0,
+    ) -> None:
+        self.node = node
+        self.client = ClaimClient(
+            node.workspace,
+            agent_id or node.node_id,
+            agent_kind,
+            token or node.token_key,
+            node.source,
+            priority,
+            retry_s,
+            timeout_s,
+        )
+        self.on_change = on_change
+        self.request_timeout_s = request_timeout_s
+        node.subscribe(keys.pattern(node.workspace, "coord.ownership"), None, self._on_event)
+
+    def _now(self) -> float:
+        return float(self.node.clock.now())
+
+    def _notify(self, before: ClaimStatus, view: ClaimView | None) -> None:
+        if view is not None and view.status is not before and self.on_change is not None:
+            self.on_change(view)
+
+    def _send_claim(self, out: Outgoing) -> None:
+        hid = out.hologram_id
+
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            before = self.client.status(hid)
+            self._notify(before, self.client.on_claim_reply(hid, replies, self._now()))
+
+        self.node.request(out.key, out.frame, on_reply, self.request_timeout_s)
+
+    def claim(self, hologram_id: str) -> None:
+        self._send_claim(self.client.claim(hologram_id, self._now()))
+
+    def release(self, hologram_id: str, pose: Pose | None = None, reason: str = "") -> None:
+        out = self.client.release(hologram_id, self._now(), pose, reason)
+
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            before = self.client.status(hologram_id)
+            self._notify(before, self.client.on_release_reply(hologram_id, replies, self._now()))
+
+        self.node.request(out.key, out.frame, on_reply, self.request_timeout_s)
+
+    def tick(self, now: float) -> None:
+        """Send the retries that are due (call from the node's tick)."""
+        before = {h: self.client.status(h) for h in self.client.pending()}
+        for out in self.client.due(now):
+            self._send_claim(out)
+        for h, st in before.items():
+            self._notify(st, self.client.view(h))
+
+    def status(self, hologram_id: str) -> ClaimStatus:
+        return self.client.status(hologram_id)
+
+    def view(self, hologram_id: str) -> ClaimView:
+        return self.client.view(hologram_id)
+
+    def _on_event(self, key: str, frame: Frame) -> None:
+        hid = getattr(frame, "hologram_id", "")
+        before = self.client.status(hid)
+        self._notify(before, self.client.on_ownership(key, frame, self._now()))

@@ -1,0 +1,432 @@
+"""``coordinator``: the authoritative hologram table on the bus, journaled to SQLite.
+
+Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
+:class:`sarw_edge.store.Store` (durability). Keys (``<ws>`` the workspace)::
+
+    coord/claim/<id>      queryable  OwnershipClaim   -> OwnershipGrant | OwnershipRefusal
+    coord/release/<id>    queryable  OwnershipRelease -> Reply
+    coord/spawn/<id>      queryable  HologramSpawn    -> Reply
+    coord/remove/<id>     queryable  HologramRemove   -> Reply
+    coord/snapshot        queryable  (none)           -> HologramStates(snapshot=True)
+    coord/upload/<hash>   queryable  ModelBlob        -> Reply   (store a model's bytes)
+    model/<hash>          queryable  (none)           -> ModelBlob
+    hologram/<id>/move    subscribed HologramMove (applied from the holder only)
+    live/**               watched    liveliness tokens (leases)
+    holograms/state       published  HologramStates: every change, batched per burst;
+                                     the whole table (snapshot=True) at keepalive_hz
+    hologram/<id>/state   published  the same, one per hologram (per_hologram_state)
+    hologram/<id>/model   published  ModelRef (at spawn and at start)
+    coord/ownership/<id>  published  OwnershipGrant, OwnershipRelease (lease ends too)
+
+**Claims** are answered at once: a grant, a refusal naming the owner, or,
+while the claim window of a free hologram is open, an ``OwnershipRefusal``
+with ``reason="pending"`` and no owner (a client that does not know the
+protocol thus never carries). The decision follows as an ``OwnershipGrant``
+on ``coord/ownership/<id>``, and a claim sent again after the window gets it
+as its answer (:class:`sarw_edge.manipulation.ClaimClient` does both).
+
+**Models**: list files or game model names in ``models`` (stored at start),
+or send a ``ModelBlob`` to ``coord/upload/<hash>`` (the hash is checked and
+the mesh parsed before it is stored). A spawn must name a stored hash.
+
+**Who may do what**: any agent spawns and removes unless ``spawners`` lists
+the allowed agent ids; only the holder moves, releases or removes a held
+hologram.
+
+**Durability**: ownership changes, spawns and removals are committed before
+their reply; poses are flushed every ``flush_interval_ms`` (<= 100). On
+start the journal is restored; restored ownerships are kept while their
+holder's token is seen within ``restart_grace_s``, and the table is
+republished.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from sarw_edge.coordinator import (
+    Ack,
+    Answer,
+    Claim,
+    ClaimAnswer,
+    ClaimResult,
+    Coordinator,
+    CoordinatorConfig,
+    Effect,
+    KeepAlive,
+    ModelAdded,
+    Move,
+    OwnershipChanged,
+    Release,
+    Remove,
+    Spawn,
+    Spawned,
+    StatesChanged,
+    Tick,
+    TokenGone,
+    TokenSeen,
+)
+from sarw_edge.coordinator.events import JOURNAL_EFFECTS
+from sarw_edge.data.models import game_model_bytes, read_model_file
+from sarw_edge.errors import ConfigError, ModelError, SarwError, ValidationError
+from sarw_edge.holograms.cache import ModelCache
+from sarw_edge.holograms.game import GAME_MESHES
+from sarw_edge.holograms.model import HologramModel, content_hash, load_model
+from sarw_edge.node.base import Node
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import (
+    Frame,
+    HologramMove,
+    HologramRemove,
+    HologramSpawn,
+    HologramState,
+    HologramStates,
+    ModelBlob,
+    ModelRef,
+    OwnershipClaim,
+    OwnershipGrant,
+    OwnershipRefusal,
+    OwnershipRelease,
+    Pose,
+    Reply,
+)
+from sarw_edge.store import Store
+
+_HASH = re.compile(r"^[0-9a-f]{64}$")
+
+QueryFn = Callable[[str, Frame | None], list[tuple[str, Frame]]]
+
+
+@dataclass(frozen=True)
+class PreloadHologram:
+    """A hologram to spawn at start (kept as restored when the journal has it)."""
+
+    id: str
+    #: a game model name (``tomato``, ...), a model file path, or a stored hash
+    model: str
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class CoordinatorParams:
+    #: SQLite file; "" keeps the table in memory only
+    db: str = ""
+    #: "normal" survives a killed process; "full" also a power loss
+    synchronous: str = "normal"
+    keepalive_hz: float = 1.0
+    claim_window_ms: float = 20.0
+    token_grace_s: float = 3.0
+    restart_grace_s: float = 3.0
+    flush_interval_ms: float = 50.0
+    #: settles claim windows and flushes; its period bounds how late a window closes
+    tick_hz: float = 100.0
+    #: model files or game model names to store at start
+    models: list[str] = field(default_factory=list)
+    holograms: list[PreloadHologram] = field(default_factory=list)
+    #: agent ids allowed to spawn and remove (None: every agent)
+    spawners: list[str] | None = None
+    #: also publish each change on hologram/<id>/state
+    per_hologram_state: bool = False
+
+
+def _reply(ans: ClaimAnswer | Ack | None) -> Ack:
+    if not isinstance(ans, Ack):
+        raise SarwError(f"coordinator: expected an Ack, got {ans!r}")
+    return ans
+
+
+class CoordinatorNode(Node[CoordinatorParams]):
+    KIND = "coordinator"
+    Params = CoordinatorParams
+
+    def start(self) -> None:
+        p = self.params
+        if p.keepalive_hz <= 0:
+            raise ConfigError(f"keepalive_hz: expected > 0, got {p.keepalive_hz}", field="keepalive_hz")
+        if p.tick_hz <= 0:
+            raise ConfigError(f"tick_hz: expected > 0, got {p.tick_hz}", field="tick_hz")
+        config = CoordinatorConfig(
+            claim_window_s=p.claim_window_ms / 1000.0,
+            token_grace_s=p.token_grace_s,
+            restart_grace_s=p.restart_grace_s,
+            flush_interval_s=p.flush_interval_ms / 1000.0,
+            keepalive_s=1.0 / p.keepalive_hz,
+            spawners=frozenset(p.spawners) if p.spawners is not None else None,
+        )
+        self.store = Store(p.db or ":memory:", p.synchronous)
+        journal = self.store.load()
+        now = self.clock.now()
+        self.core = Coordinator.restore(journal.rows, journal.reserved, journal.models, now, config)
+        self.models = ModelCache()
+        self._pending_states: dict[str, HologramState] = {}
+        self.restored = len(journal.rows)
+        for name in p.models:
+            self._preload_model(name)
+        for h in p.holograms:
+            self._preload_hologram(h)
+
+        q = self._guarded
+        self.queryable(self.pattern("coord.claim"), q(self._on_claim))
+        self.queryable(self.pattern("coord.release"), q(self._on_release))
+        self.queryable(self.pattern("coord.spawn"), q(self._on_spawn))
+        self.queryable(self.pattern("coord.remove"), q(self._on_remove))
+        self.queryable(self.pattern("coord.snapshot"), q(self._on_snapshot))
+        self.queryable(self.pattern("coord.upload"), q(self._on_upload))
+        self.queryable(self.pattern("model"), q(self._on_model))
+        self.subscribe(self.pattern("hologram.move"), HologramMove, self._on_move)
+        self.watch(self.pattern("live"), self._on_token, history=True)
+        self.tick_hz = p.tick_hz
+        # republish the table and the models (late joiners, and after a restart)
+        self._publish_table()
+        for s in self.core.states():
+            self._publish_model_ref(s.hologram_id, s.model_hash)
+
+    def stop(self) -> None:
+        try:
+            self.store.write(self.core.flush(self.clock.now()))
+        finally:
+            self.store.close()
+
+    def tick(self, now: float) -> None:
+        self._run(self.core.handle(Tick(), now))
+
+    def health_counters(self) -> dict[str, float]:
+        c = {k: float(v) for k, v in self.core.counters.items()}
+        c["holograms"] = float(len(self.core))
+        c["journal_commits"] = float(self.store.commits)
+        return c
+
+    # ------------------------------------------------------------------ effects
+
+    def _run(self, effects: list[Effect]) -> ClaimAnswer | Ack | None:
+        """Run effects in order: the journal first (committed), then the rest."""
+        for e in effects:
+            if isinstance(e, JOURNAL_EFFECTS):
+                self.store.write(effects)
+                break
+        reply: ClaimAnswer | Ack | None = None
+        for e in effects:
+            if isinstance(e, StatesChanged):
+                self._queue_states(e.states)
+            elif isinstance(e, Answer):
+                reply = e.reply
+            elif isinstance(e, OwnershipChanged):
+                self._publish_ownership(e)
+            elif isinstance(e, Spawned):
+                self._publish_model_ref(e.hologram_id, e.model_hash)
+            elif isinstance(e, KeepAlive):
+                self.publish(
+                    self.key("holograms.state"),
+                    HologramStates(self.header(stream="states"), list(e.states), snapshot=True),
+                )
+        return reply
+
+    def _queue_states(self, states: tuple[HologramState, ...]) -> None:
+        first = not self._pending_states
+        for s in states:
+            self._pending_states[s.hologram_id] = s
+        if first:
+            # runs after every message already queued: one frame per burst
+            self.bus.inbox.post(self._flush_states)
+
+    def _flush_states(self) -> None:
+        states = list(self._pending_states.values())
+        self._pending_states = {}
+        if not states:
+            return
+        header = self.header(stream="states")
+        self.publish(self.key("holograms.state"), HologramStates(header, states))
+        if self.params.per_hologram_state:
+            for s in states:
+                self.publish(self.key("hologram.state", hologram_id=s.hologram_id), HologramStates(header, [s]))
+        self.count("states_published", len(states))
+
+    def _publish_table(self) -> None:
+        self.publish(
+            self.key("holograms.state"),
+            HologramStates(self.header(stream="states"), self.core.states(), snapshot=True),
+        )
+
+    def _publish_ownership(self, e: OwnershipChanged) -> None:
+        key = self.key("coord.ownership", hologram_id=e.hologram_id)
+        header = self.header(stream="ownership")
+        frame: Frame
+        if e.granted:
+            frame = OwnershipGrant(header, e.hologram_id, e.agent_id, e.version, e.token)
+        else:
+            frame = OwnershipRelease(header, e.hologram_id, e.agent_id, e.pose, e.reason)
+        self.publish(key, frame)
+
+    def _publish_model_ref(self, hologram_id: str, model_hash: str) -> None:
+        model = self._model(model_hash)
+        if model is None:
+            return
+        self.publish(
+            self.key("hologram.model", hologram_id=hologram_id),
+            ModelRef(
+                self.header(stream="model_ref"),
+                hologram_id,
+                model_hash,
+                model.name,
+                model.format,
+                model.size_bytes,
+                model.sphere.center,
+                model.sphere.radius,
+            ),
+        )
+
+    # ------------------------------------------------------------------ models
+
+    def _model(self, model_hash: str) -> HologramModel | None:
+        m = self.models.get(model_hash)
+        if m is not None or model_hash in self.models.failed:
+            return m
+        stored = self.store.model(model_hash)
+        if stored is None:
+            return None
+        try:
+            return self.models.load(stored.data, stored.format, model_hash, stored.name)
+        except ModelError as err:
+            self.log.warning("stored model %s does not load: %s", model_hash[:12], err)
+            return None
+
+    def _add_model(self, model: HologramModel) -> str:
+        self.models.put(model)
+        self.store.put_model(model.model_hash, model.format, model.data, model.name)
+        self._run(self.core.handle(ModelAdded(model.model_hash), self.clock.now()))
+        return model.model_hash
+
+    def _preload_model(self, name: str) -> str:
+        """Store a game model by name, a model file, or check a stored hash."""
+        if _HASH.match(name) and self.core.knows_model(name):
+            return name
+        if name in GAME_MESHES:
+            data = game_model_bytes(name)
+            m = self.models.load(data, "glb", name=name)
+        else:
+            try:
+                m = read_model_file(name)
+            except ModelError as err:
+                raise ConfigError(
+                    f"models: {name!r} is not a game model ({', '.join(GAME_MESHES)}), "
+                    f"a stored hash or a readable model file: {err}",
+                    field="models",
+                ) from err
+        return self._add_model(m)
+
+    def _preload_hologram(self, h: PreloadHologram) -> None:
+        if self.core.state(h.id) is not None:
+            return  # restored from the journal: keep its pose and owner
+        model_hash = self._preload_model(h.model)
+        ack = _reply(
+            self._run(
+                self.core.handle(
+                    Spawn(h.id, self.node_id, model_hash, Pose(h.position, h.orientation)), self.clock.now()
+                )
+            )
+        )
+        if not ack.ok:
+            raise ConfigError(f"holograms: {h.id!r} cannot be spawned: {ack.reason}", field="holograms")
+
+    # ------------------------------------------------------------------ handlers
+
+    def _guarded(self, fn: Callable[[str, Frame | None], list[tuple[str, Frame]]]) -> QueryFn:
+        """A queryable handler that counts bad input and answers nothing."""
+
+        def run(key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+            try:
+                return fn(key, frame)
+            except SarwError as err:
+                self.rejections.record(key, err, self.clock.now())
+                return []
+
+        return run
+
+    @staticmethod
+    def _expect(frame: Frame | None, cls: type[Frame], key: str) -> None:
+        if not isinstance(frame, cls):
+            got = type(frame).__name__ if frame is not None else "no payload"
+            raise ValidationError("payload", f"a {cls.SCHEMA} frame on {key}", got, cause=f"payload:{cls.SCHEMA}")
+
+    def _on_claim(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, OwnershipClaim, key)
+        assert isinstance(frame, OwnershipClaim)
+        ev = Claim(frame.hologram_id, frame.agent_id, frame.agent_kind, frame.token, frame.header.stamp, frame.priority)
+        ans = self._run(self.core.handle(ev, self.clock.now()))
+        if not isinstance(ans, ClaimAnswer):
+            raise SarwError(f"coordinator: expected a claim answer, got {ans!r}")
+        rkey = self.key("coord.claim", hologram_id=frame.hologram_id)
+        header = self.header(stream="claims")
+        out: Frame
+        if ans.result is ClaimResult.GRANTED:
+            out = OwnershipGrant(header, ans.hologram_id, ans.agent_id, ans.version, ans.token)
+        elif ans.result is ClaimResult.PENDING:
+            out = OwnershipRefusal(header, ans.hologram_id, ans.agent_id, "", "pending")
+        else:
+            out = OwnershipRefusal(header, ans.hologram_id, ans.agent_id, ans.owner, ans.reason)
+        return [(rkey, out)]
+
+    def _ack(self, key: str, ack: Ack) -> list[tuple[str, Frame]]:
+        return [(key, Reply(self.header(stream="replies"), ack.ok, ack.reason, ack.version))]
+
+    def _on_release(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, OwnershipRelease, key)
+        assert isinstance(frame, OwnershipRelease)
+        ev = Release(frame.hologram_id, frame.agent_id, frame.pose, frame.reason)
+        return self._ack(key, _reply(self._run(self.core.handle(ev, self.clock.now()))))
+
+    def _on_spawn(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, HologramSpawn, key)
+        assert isinstance(frame, HologramSpawn)
+        ev = Spawn(frame.hologram_id, frame.agent_id, frame.model_hash, frame.pose)
+        return self._ack(key, _reply(self._run(self.core.handle(ev, self.clock.now()))))
+
+    def _on_remove(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, HologramRemove, key)
+        assert isinstance(frame, HologramRemove)
+        ev = Remove(frame.hologram_id, frame.agent_id)
+        return self._ack(key, _reply(self._run(self.core.handle(ev, self.clock.now()))))
+
+    def _on_snapshot(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        snap = HologramStates(self.header(stream="snapshot"), self.core.states(), snapshot=True)
+        return [(self.key("coord.snapshot"), snap)]
+
+    def _on_upload(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, ModelBlob, key)
+        assert isinstance(frame, ModelBlob)
+        h = content_hash(frame.data)
+        if h != frame.model_hash:
+            self.count("uploads_refused")
+            return self._ack(key, Ack(False, f"model_hash: the bytes hash to {h}"))
+        try:
+            model = load_model(frame.data, frame.format, name=frame.model_hash[:12])
+        except ModelError as err:
+            self.count("uploads_refused")
+            return self._ack(key, Ack(False, str(err)))
+        self._add_model(model)
+        self.count("uploads")
+        return self._ack(key, Ack(True))
+
+    def _on_model(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        parsed = keys.parse(key)
+        model_hash = parsed.ids.get("model_hash", "")
+        stored = self.store.model(model_hash) if _HASH.match(model_hash) else None
+        if stored is None:
+            self.count("model_queries_unknown")
+            return []
+        self.count("model_queries")
+        blob = ModelBlob(self.header(stream="models"), model_hash, stored.format, stored.data)
+        return [(self.key("model", model_hash=model_hash), blob)]
+
+    def _on_move(self, key: str, frame: HologramMove) -> None:
+        self._run(self.core.handle(Move(frame.hologram_id, frame.agent_id, frame.pose), self.clock.now()))
+
+    def _on_token(self, token: str, alive: bool) -> None:
+        ev = TokenSeen(token) if alive else TokenGone(token)
+        self._run(self.core.handle(ev, self.clock.now()))
+
+
+NODE = CoordinatorNode

@@ -1,0 +1,186 @@
+"""The coordinator node under the lockstep driver, with claimer nodes as agents."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from sarw_edge.data.models import game_model_bytes
+from sarw_edge.holograms import content_hash, export_mesh
+from sarw_edge.node import Lockstep
+from sarw_edge.nodes.claimer import Claimer
+from sarw_edge.nodes.coordinator import CoordinatorNode
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import (
+    Frame,
+    Header,
+    HologramMove,
+    HologramSpawn,
+    HologramStates,
+    ModelBlob,
+    ModelRef,
+    OwnershipGrant,
+    OwnershipRelease,
+    Pose,
+    Reply,
+)
+
+WS = "sim"
+
+
+def coordinator_params(db: str = "", **kw: Any) -> dict[str, Any]:
+    return {
+        "db": db,
+        "holograms": [{"id": "h", "model": "tomato", "position": [1.0, 0.0, 0.0]}],
+        "restart_grace_s": 1.0,
+        **kw,
+    }
+
+
+def events(ls: Lockstep, stream: str) -> list[tuple[str, Frame]]:
+    got: list[tuple[str, Frame]] = []
+    probe = ls.network.endpoint(WS, f"probe-{stream}")
+    probe.subscribe(keys.pattern(WS, stream), lambda k, f: got.append((k, f)))
+    return got
+
+
+def drain(ls: Lockstep) -> None:
+    for e in ls.network.endpoints:
+        e.inbox.drain()
+
+
+def test_contention_human_wins_the_window_and_only_the_holder_moves() -> None:
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params())
+    owners = events(ls, "coord.ownership")
+    agents = {
+        "r1": ls.add(Claimer, "r1", {"hologram": "h", "kind": "robot"}),
+        "r2": ls.add(Claimer, "r2", {"hologram": "h", "kind": "robot"}),
+        "hum": ls.add(Claimer, "hum", {"hologram": "h", "kind": "human", "speed": 0.5}),
+    }
+    ls.run_until(1.0)
+    drain(ls)
+    assert coord.core.owner("h") == "hum"
+    assert [a.counters["granted"] for a in agents.values()] == [0.0, 0.0, 1.0]
+    assert [a.counters["refused"] for a in agents.values()] == [1.0, 1.0, 0.0]
+    assert agents["r1"].outcome is not None and agents["r1"].outcome.owner == "hum"
+    grants = [f for _, f in owners if isinstance(f, OwnershipGrant)]
+    assert [g.agent_id for g in grants] == ["hum"]
+    st = coord.core.state("h")
+    assert st is not None and st.owner == "hum" and st.pose.position[0] > 1.2  # carried along +x
+    assert coord.counters["states_published"] > 10
+    # a move from another agent changes nothing and is counted
+    bus = ls.network.endpoint(WS, "rogue")
+    before = coord.core.state("h")
+    bus.publish(
+        keys.key(WS, "hologram.move", hologram_id="h"), HologramMove(Header(), "h", "r1", Pose((9.0, 9.0, 0.0)))
+    )
+    ls.settle()
+    assert coord.core.state("h") == before
+    assert coord.core.counters["moves_refused"] == 1
+
+
+def test_killed_holder_frees_the_hologram_where_it_last_was() -> None:
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params())
+    owners = events(ls, "coord.ownership")
+    ls.add(Claimer, "r1", {"hologram": "h"})
+    ls.run_until(0.5)
+    assert coord.core.owner("h") == "r1"
+    last = coord.core.state("h")
+    ls.kill("r1")
+    drain(ls)
+    st = coord.core.state("h")
+    assert st is not None and last is not None
+    assert st.owner == "" and st.pose == last.pose and st.version > last.version
+    rel = [f for _, f in owners if isinstance(f, OwnershipRelease)]
+    assert [(r.agent_id, r.reason) for r in rel] == [("r1", "lease_ended")]
+
+
+def test_restart_keeps_live_holders_and_every_hologram(tmp_path: Path) -> None:
+    db = str(tmp_path / "coord.db")
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params(db, flush_interval_ms=50.0))
+    ls.add(Claimer, "r1", {"hologram": "h"})
+    ls.add(Claimer, "r2", {"hologram": "h", "claim_after_s": 5.0})  # claims while the coordinator is down
+    ls.run_until(1.0)
+    assert coord.core.owner("h") == "r1"
+    before = coord.core.state("h")
+    assert before is not None
+    ls.kill("coord")  # no stop(): the journal is as a SIGKILL leaves it
+    ls.run_until(1.2)
+    coord2 = ls.add(CoordinatorNode, "coord2", coordinator_params(db))
+    assert coord2.restored == 1
+    st = coord2.core.state("h")
+    assert st is not None and st.owner == "r1"
+    # the restored pose is at most one flush interval (plus a tick) stale: r1 moves at 0.2 m/s
+    assert abs(st.pose.position[0] - before.pose.position[0]) <= 0.2 * (0.05 + 0.02 + 1e-6)
+    assert st.version > before.version - 10
+    ls.run_until(8.0)  # past the restart grace: r1's token is alive, so it keeps it
+    assert coord2.core.owner("h") == "r1"
+    st2 = coord2.core.state("h")
+    assert st2 is not None and st2.pose.position[0] > st.pose.position[0]  # moves apply again
+    assert ls.node("r2").counters["refused"] == 1.0
+
+
+def test_restart_releases_holders_that_died(tmp_path: Path) -> None:
+    db = str(tmp_path / "coord.db")
+    ls = Lockstep(WS)
+    ls.add(CoordinatorNode, "coord", coordinator_params(db))
+    ls.add(Claimer, "r1", {"hologram": "h"})
+    ls.run_until(0.5)
+    ls.kill("coord")
+    ls.kill("r1")
+    coord2 = ls.add(CoordinatorNode, "coord2", coordinator_params(db, restart_grace_s=1.0))
+    assert coord2.core.owner("h") == "r1"
+    ls.run_until(2.0)
+    assert coord2.core.owner("h") == ""
+
+
+def test_late_joiner_gets_snapshot_model_bytes_and_upload_spawn() -> None:
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params())
+    refs = events(ls, "hologram.model")
+    ls.run_until(0.3)
+    late = ls.network.endpoint(WS, "late")
+    (_, snap) = late.query(keys.key(WS, "coord.snapshot"))[0]
+    assert isinstance(snap, HologramStates) and snap.snapshot
+    (state,) = snap.states
+    assert state.hologram_id == "h" and state.model_hash == content_hash(game_model_bytes("tomato"))
+    (_, blob) = late.query(keys.key(WS, "model", model_hash=state.model_hash))[0]
+    assert isinstance(blob, ModelBlob) and content_hash(blob.data) == state.model_hash
+    assert late.query(keys.key(WS, "model", model_hash="0" * 64)) == []
+
+    # spawning needs a known model: upload first
+    import trimesh
+
+    data = export_mesh(trimesh.creation.box((0.2, 0.2, 0.2)), "glb")
+    mh = content_hash(data)
+    spawn = HologramSpawn(Header(), "box1", "late", mh, Pose((2.0, 0.0, 0.0)))
+    (_, r1) = late.query(keys.key(WS, "coord.spawn", hologram_id="box1"), spawn)[0]
+    assert isinstance(r1, Reply) and not r1.ok and "unknown_model" in r1.reason
+    bad = ModelBlob(Header(), mh, "glb", data + b"x")
+    (_, r2) = late.query(keys.key(WS, "coord.upload", model_hash=mh), bad)[0]
+    assert isinstance(r2, Reply) and not r2.ok
+    (_, r3) = late.query(keys.key(WS, "coord.upload", model_hash=mh), ModelBlob(Header(), mh, "glb", data))[0]
+    assert isinstance(r3, Reply) and r3.ok
+    (_, r4) = late.query(keys.key(WS, "coord.spawn", hologram_id="box1"), spawn)[0]
+    assert isinstance(r4, Reply) and r4.ok
+    ls.settle()
+    drain(ls)
+    assert coord.core.state("box1") is not None
+    spheres = {f.hologram_id: f.sphere_radius for _, f in refs if isinstance(f, ModelRef)}
+    assert spheres["box1"] > 0.17  # half the box diagonal: 0.173
+
+
+def test_keepalive_republishes_the_table_and_bad_requests_are_counted() -> None:
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params(keepalive_hz=2.0))
+    states = events(ls, "holograms.state")
+    ls.run_until(2.05)
+    drain(ls)
+    snaps = [f for _, f in states if isinstance(f, HologramStates) and f.snapshot]
+    assert len(snaps) >= 4
+    late = ls.network.endpoint(WS, "late")
+    assert late.query(keys.key(WS, "coord.claim", hologram_id="h")) == []  # no payload
+    assert coord.rejections.total == 1
