@@ -126,7 +126,9 @@ def _run(ns: argparse.Namespace) -> int:
 
         _logging(max(ns.verbose, 1))
         spec = NodeSpecArgs(ns.kind, ns.node_id, ns.workspace, ns.device, ns.params, ns.seed, ns.health_hz)
-        return run_node_process(spec, zenoh_settings(ns))
+        from sarw_edge.runtime.inspect import client_settings
+
+        return run_node_process(spec, client_settings(zenoh_settings(ns)))
     if cmd == "check":
         from sarw_edge.runtime.device import load_device
 

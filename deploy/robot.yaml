@@ -1,0 +1,22 @@
+# One robot laptop: VPT workers (one per core by default) and the robot's own
+# nodes. Its router listens on 7448 and connects to the coordinator device's
+# router on 7447, so the robot's nodes see the whole workspace.
+# Some kinds named here (robot-agent, augment-cloud, augment-image, alignment)
+# are still being written; until they exist `sarw-edge check` names them.
+workspace: lab
+device: robot1
+zenoh:
+  mode: router
+  listen: [tcp/127.0.0.1:7448]
+  connect: [tcp/127.0.0.1:7447]
+nodes:
+  - id: vpt
+    kind: vpt-worker            # replicas default to the number of cores: vpt-0, vpt-1, ...
+  - id: alignment
+    kind: alignment
+  - id: augment-cloud
+    kind: augment-cloud
+  - id: augment-image
+    kind: augment-image
+  - id: agent
+    kind: robot-agent
