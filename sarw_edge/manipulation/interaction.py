@@ -87,7 +87,7 @@ class GroundRule:
         """(n,) bool: which holograms (poses (n, 4, 4), model-frame sphere
         centres (n, 3), radii (n,)) the robot may claim from ``T_map_base``."""
         T = as_matrix(T_map_base, "T_map_base")
-        rc = transform_points(T, np.asarray(self.center, dtype=np.float64))[0]
+        rc = transform_points(T, np.asarray(self.center, dtype=np.float64)).reshape(-1, 3)[0]
         return floor_circles_touch(
             rc, self.radius, sphere_centers_in_map(T_map_holos, centers_model), radii, self.enlarge
         )

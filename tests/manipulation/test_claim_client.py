@@ -1,0 +1,121 @@
+"""The claimant's protocol helper, driven against the coordinator core."""
+
+from __future__ import annotations
+
+from sarw_edge.coordinator import (
+    Answer,
+    Claim,
+    ClaimAnswer,
+    ClaimResult,
+    Coordinator,
+    CoordinatorConfig,
+    ModelAdded,
+    OwnershipChanged,
+    Spawn,
+    Tick,
+    TokenGone,
+    TokenSeen,
+)
+from sarw_edge.manipulation import ClaimClient, ClaimStatus
+from sarw_edge.protocol.frames import (
+    AgentKind,
+    Frame,
+    Header,
+    OwnershipClaim,
+    OwnershipGrant,
+    OwnershipRefusal,
+    OwnershipRelease,
+    Pose,
+    Reply,
+)
+
+WS = "t"
+MODEL = "ab" * 32
+
+
+def tok(a: str) -> str:
+    return f"sarw/{WS}/live/dev/{a}/i1"
+
+
+class Wire:
+    """Turns the core's effects into the frames the node would send."""
+
+    def __init__(self, window: float) -> None:
+        self.core = Coordinator(CoordinatorConfig(claim_window_s=window))
+        self.core.handle(ModelAdded(MODEL), 0.0)
+        self.core.handle(Spawn("h", "sys", MODEL, Pose()), 0.0)
+        self.events: list[Frame] = []
+
+    def _events(self, eff: list[object]) -> None:
+        for e in eff:
+            if isinstance(e, OwnershipChanged):
+                if e.granted:
+                    self.events.append(OwnershipGrant(Header(), e.hologram_id, e.agent_id, e.version, e.token))
+                else:
+                    self.events.append(OwnershipRelease(Header(), e.hologram_id, e.agent_id, e.pose, e.reason))
+
+    def claim(self, f: Frame, now: float) -> list[tuple[str, Frame]]:
+        assert isinstance(f, OwnershipClaim)
+        eff = self.core.handle(Claim(f.hologram_id, f.agent_id, f.agent_kind, f.token, f.header.stamp), now)
+        self._events(list(eff))
+        (ans,) = [e.reply for e in eff if isinstance(e, Answer)]
+        assert isinstance(ans, ClaimAnswer)
+        if ans.result is ClaimResult.GRANTED:
+            return [("k", OwnershipGrant(Header(), ans.hologram_id, ans.agent_id, ans.version, ans.token))]
+        owner, reason = (ans.owner, ans.reason) if ans.result is ClaimResult.REFUSED else ("", "pending")
+        return [("k", OwnershipRefusal(Header(), ans.hologram_id, ans.agent_id, owner, reason))]
+
+    def tick(self, now: float) -> None:
+        self._events(list(self.core.handle(Tick(), now)))
+
+
+def test_pending_then_decided_by_event_or_by_retry() -> None:
+    w = Wire(window=0.02)
+    for a in ("r1", "hum"):
+        w.core.handle(TokenSeen(tok(a)), 0.0)
+    robot = ClaimClient(WS, "r1", AgentKind.ROBOT, tok("r1"), retry_s=0.03)
+    human = ClaimClient(WS, "hum", AgentKind.HUMAN, tok("hum"), retry_s=0.03)
+    out_r = robot.claim("h", 0.0)
+    assert out_r.key == f"sarw/{WS}/coord/claim/h"
+    assert robot.on_claim_reply("h", w.claim(out_r.frame, 0.0), 0.0).status is ClaimStatus.PENDING
+    out_h = human.claim("h", 0.005)
+    assert human.on_claim_reply("h", w.claim(out_h.frame, 0.005), 0.005).status is ClaimStatus.PENDING
+    w.tick(0.021)
+    (grant,) = w.events
+    # the human hears the event; the robot missed it and learns by its retry
+    assert human.on_ownership("k", grant, 0.022) is not None
+    assert human.status("h") is ClaimStatus.GRANTED and human.holding() == ["h"]
+    assert robot.due(0.01) == []
+    (again,) = robot.due(0.031)
+    v = robot.on_claim_reply("h", w.claim(again.frame, 0.031), 0.031)
+    assert v.status is ClaimStatus.REFUSED and v.owner == "hum"
+    assert robot.due(1.0) == []
+
+
+def test_no_answer_times_out_and_lease_end_is_lost() -> None:
+    c = ClaimClient(WS, "r1", AgentKind.ROBOT, tok("r1"), retry_s=0.1, timeout_s=0.5)
+    c.claim("h", 0.0)
+    assert c.on_claim_reply("h", [], 0.01).status is ClaimStatus.PENDING
+    assert len(c.due(0.2)) == 1
+    c.due(0.6)
+    assert c.view("h").status is ClaimStatus.REFUSED and c.view("h").reason == "timeout"
+
+    w = Wire(window=0.0)
+    w.core.handle(TokenSeen(tok("r1")), 0.0)
+    out = c.claim("h", 1.0)
+    assert c.on_claim_reply("h", w.claim(out.frame, 1.0), 1.0).status is ClaimStatus.GRANTED
+    eff = w.core.handle(TokenGone(tok("r1")), 1.5)
+    w._events(list(eff))
+    lost = c.on_ownership("k", w.events[-1], 1.5)
+    assert lost is not None and lost.status is ClaimStatus.LOST and lost.reason == "lease_ended"
+
+
+def test_release_round_trip() -> None:
+    c = ClaimClient(WS, "r1", AgentKind.ROBOT, tok("r1"))
+    c.claim("h", 0.0)
+    c.on_claim_reply("h", [("k", OwnershipGrant(Header(), "h", "r1", 3, tok("r1")))], 0.0)
+    out = c.release("h", 0.1, Pose((1.0, 2.0, 0.0)))
+    assert isinstance(out.frame, OwnershipRelease) and out.frame.pose == Pose((1.0, 2.0, 0.0))
+    assert out.key == f"sarw/{WS}/coord/release/h"
+    assert c.status("h") is ClaimStatus.RELEASING
+    assert c.on_release_reply("h", [("k", Reply(Header(), True, "", 4))], 0.1).status is ClaimStatus.RELEASED
