@@ -20,12 +20,11 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     AgentKind,
     Alignment,
-    HeadPose,
     Header,
+    HeadPose,
     HologramMove,
     OwnershipClaim,
     OwnershipGrant,
-    Pose,
     RosMessage,
     SpatialMesh,
 )
