@@ -221,7 +221,7 @@ def test_token_auth_query_and_bearer_accepted_others_refused() -> None:
                 t.subscribe(got)
                 assert wait_until(lambda: node.hub.has_subscribers("/auth"))
                 t.publish(roslibpy.Message({"data": "ok"}))
-                assert wait_until(lambda: len(got) == 1)
+                assert wait_until(lambda got=got: len(got) == 1)  # type: ignore[misc]
             finally:
                 ros.close()
             assert wait_until(lambda: not node.hub.has_subscribers("/auth"))
