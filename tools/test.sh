@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
-# The whole test suite. Sets up .venv first when it is missing (a fresh clone).
+# The whole test suite. Creates .venv and installs the project with its test
+# extra first when that is missing (a fresh clone, or a venv made without it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3.11}
+command -v "$PY" >/dev/null 2>&1 || PY=python3
 if [ ! -x .venv/bin/python ]; then
-  python3.11 -m venv .venv
+  "$PY" -m venv .venv
   .venv/bin/python -m pip install -q --upgrade pip
+fi
+if ! .venv/bin/python -c "import sarw_edge, pytest, hypothesis, roslibpy, zenoh_cli" >/dev/null 2>&1; then
   .venv/bin/python -m pip install -q -e '.[test]'
 fi
-export CI="${CI:-}"
 exec .venv/bin/python -m pytest -q -p no:cacheprovider "$@"
