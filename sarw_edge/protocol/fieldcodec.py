@@ -109,8 +109,12 @@ _INDEX = re.compile(r"\[\d+\]")
 
 def _show(v: Any) -> str:
     """A short description of a bad value: its type, and the value when small."""
-    if isinstance(v, (list, tuple, dict, bytes, bytearray, memoryview)):
-        return f"{type(v).__name__} of length {len(v)}"
+    if isinstance(v, (list, tuple)):  # msgpack and JSON say "array"
+        return f"an array of length {len(v)}"
+    if isinstance(v, dict):
+        return f"a map of {len(v)} entries"
+    if isinstance(v, (bytes, bytearray, memoryview)):
+        return f"bytes of length {len(v)}"
     if isinstance(v, str):
         return f"str {v[:40]!r}" + ("..." if len(v) > 40 else "")
     if isinstance(v, (int, float, bool)) or v is None:
@@ -430,9 +434,10 @@ def _dict_decoder(item: Decoder) -> Decoder:
 
 
 def _dict_encoder(item: Encoder | None) -> Encoder:
+    """Maps are written with sorted keys, so equal maps give equal bytes."""
     if item is None:
-        return lambda v, m: dict(v)
-    return lambda v, m: {k: item(x, m) for k, x in v.items()}
+        return lambda v, m: {k: v[k] for k in sorted(v)}
+    return lambda v, m: {k: item(v[k], m) for k in sorted(v)}
 
 
 def _optional(dec: Decoder, enc: Encoder | None) -> tuple[Decoder, Encoder | None]:
