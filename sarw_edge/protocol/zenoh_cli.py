@@ -28,7 +28,7 @@ from sarw_edge.errors import DecodeError, KeyExprError, ProtocolError
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import encode as encode_frame
 from sarw_edge.protocol.codec import from_plain, to_json
-from sarw_edge.protocol.frames import REGISTRY
+from sarw_edge.protocol.frames import REGISTRY, Frame
 from sarw_edge.protocol.wire import check_key, decode_sample
 
 
@@ -63,7 +63,7 @@ def encode(key: Any, text: str) -> bytes:
     parsed = keys.parse(key)
     if isinstance(obj, dict):
         _fill_header(obj, parsed)
-    frame = from_plain(obj)
+    frame: Frame = from_plain(obj)
     check_key(parsed, frame)
     return encode_frame(frame)
 
