@@ -31,13 +31,42 @@ Quick reference::
     g.position_ros_from_unity(p_u); g.quat_ros_from_unity(q_u)
     g.mesh_ros_from_unity(vertices_u, faces_u)          # winding swapped
 
+Cameras: a robot's ``camera`` frame is the optical frame (z forward, x right,
+y down); ``T_base_cam = g.camera_mount(position, pitch=...)``;
+``g.PinholeCamera.from_info(camera_info).project(pts_cam)`` (OpenCV distortion).
+
+Humans (paper III-A)::
+
+    up = g.up_in_camera(T_map_cam)
+    est = g.head_from_detection(detection, up)     # 3D keypoints -> T_cam_head, yaw sigma
+    est = g.head_from_pixels(detection, depth_m, camera, up)   # 2D keypoints + depth
+    aligner = g.Aligner()
+    aligner.add_headset(human_id, stamp, T_holo_head)          # headset odometry
+    aligner.observe([g.HeadSighting(stamp, robot_id, p_map, yaw_map, sigma)])  # -> human ids
+    aligner.alignment(human_id).T_map_holo; aligner.head_in_map(human_id, stamp)
+
 Errors: :class:`~sarw_edge.errors.GeometryError` for degenerate input,
 :class:`~sarw_edge.errors.TransformError` for lookups that cannot be answered.
 """
 
 from __future__ import annotations
 
+from sarw_edge.geometry.aligner import Aligner, AlignerParams, AlignmentEstimate, HeadSighting
+from sarw_edge.geometry.alignment import HeadsetTrack, YawFit, fit_yaw_translation, wrap_angle
 from sarw_edge.geometry.buffer import TransformBuffer
+from sarw_edge.geometry.camera import R_BODY_OPTICAL, PinholeCamera, camera_mount
+from sarw_edge.geometry.head import (
+    HEAD_KEYPOINTS,
+    HeadEstimate,
+    HeadLimits,
+    depth_at,
+    depth_image_m,
+    head_from_detection,
+    head_from_pixels,
+    head_from_points,
+    head_keypoints,
+    up_in_camera,
+)
 from sarw_edge.geometry.quaternions import (
     IDENTITY_QUAT_XYZW,
     check_quat,
@@ -94,13 +123,32 @@ from sarw_edge.geometry.unity import (
 )
 
 __all__ = [
+    "HEAD_KEYPOINTS",
     "IDENTITY_QUAT_XYZW",
+    "R_BODY_OPTICAL",
     "UNITY_TO_ROS",
+    "Aligner",
+    "AlignerParams",
+    "AlignmentEstimate",
+    "HeadEstimate",
+    "HeadLimits",
+    "HeadSighting",
+    "HeadsetTrack",
+    "PinholeCamera",
     "TransformBuffer",
+    "YawFit",
+    "camera_mount",
     "check_points",
     "check_quat",
     "check_transform",
     "concat",
+    "depth_at",
+    "depth_image_m",
+    "fit_yaw_translation",
+    "head_from_detection",
+    "head_from_pixels",
+    "head_from_points",
+    "head_keypoints",
     "interpolate_transform",
     "invert_transform",
     "invert_transforms",
@@ -141,6 +189,8 @@ __all__ = [
     "transform_msg_from_matrix",
     "transform_points",
     "transform_points_f32",
+    "up_in_camera",
+    "wrap_angle",
     "yaw_from_quat",
     "yaw_of_transform",
 ]
