@@ -4,8 +4,9 @@ Run N of them (the runtime starts ``replicas`` processes, by default one per
 core). Humans are spread by the application, not by Zenoh: every worker
 watches the liveliness tokens of the workspace (``sarw/<ws>/live/**``), learns
 which belong to ``vpt-worker`` nodes from their presence frames (a worker
-re-announces its presence whenever a token appears, so a newcomer learns the
-others at once), and serves the humans that rendezvous hashing over that set
+re-announces its presence when it hears a new node's presence, which that
+node sends after subscribing, so a newcomer learns the others at once; and
+every ``announce_s`` as a safety net), and serves the humans that rendezvous hashing over that set
 gives it (:mod:`sarw_edge.vpt.assign`). Every worker computes the same
 assignment, so a worker killed with SIGKILL (its token vanishes within
 milliseconds) has its humans taken over at the next liveliness event, and a
@@ -105,7 +106,8 @@ class VptWorkerParams:
     (empty: the static mesh's bounds). ``max_static_faces``: decimation bound
     of the spatial mesh (0: the backend's default). ``stale_s``: head poses
     older than this are not served. ``model_retry_s``: wait before asking
-    again for a model that did not come."""
+    again for a model that did not come. ``announce_s``: period of this
+    worker's presence re-announcement (besides the one answering a newcomer)."""
 
     objects_hz: float = 10.0
     regions_hz: float = 2.0
@@ -121,6 +123,7 @@ class VptWorkerParams:
     stale_s: float = 2.0
     model_retry_s: float = 2.0
     model_timeout_s: float = 2.0
+    announce_s: float = 5.0
 
 
 @dataclass
@@ -175,6 +178,8 @@ class VptWorker(Node[VptWorkerParams]):
         self.alignments: dict[str, NDArray[np.float64]] = {}
         self._scenes: dict[str, tuple[int, StaticScene]] = {}
         self._owned: set[str] = set()
+        self._heard: set[Incarnation] = set()
+        self._next_announce = self.clock.now() + p.announce_s
 
         self.subscribe(self.pattern("human.head_map"), HeadPose, self.on_head)
         self.subscribe(self.pattern("holograms.state"), HologramStates, self.on_states)
@@ -188,13 +193,16 @@ class VptWorker(Node[VptWorkerParams]):
     # ------------------------------------------------------------------ membership
 
     def on_token(self, key: str, alive: bool) -> None:
-        if alive:
-            # a newcomer (any node) learns that this one is a worker
-            self._announce()
         if self.workers.on_token(key, alive):
             self._reassigned()
 
     def on_presence(self, key: str, frame: NodePresence) -> None:
+        inc = Incarnation(frame.device_id, frame.node_id, frame.incarnation)
+        if inc not in self._heard and inc != self.workers.self_:
+            # a newcomer (any node) learns that this one is a worker; its
+            # presence comes after its subscriptions, so this reaches it
+            self._heard.add(inc)
+            self._announce()
         if self.workers.on_presence(frame.device_id, frame.node_id, frame.incarnation, frame.kind):
             self._reassigned()
 
@@ -369,6 +377,10 @@ class VptWorker(Node[VptWorkerParams]):
     # ------------------------------------------------------------------ serving
 
     def tick(self, now: float) -> None:
+        if now >= self._next_announce:
+            # a safety net for a presence frame lost in a race
+            self._next_announce = now + self.params.announce_s
+            self._announce()
         for hid in sorted(self.humans):
             if self.owns(hid):
                 self._serve(hid, now, regions=self.params.regions_hz > 0)

@@ -71,7 +71,7 @@ def test_decimation_keeps_the_bound_and_the_walls() -> None:
     import trimesh
 
     m = trimesh.creation.box((4, 4, 2.5)).subdivide_to_size(0.05)
-    v, f = decimate(m.vertices, m.faces, 2000)
+    _, f = decimate(m.vertices, m.faces, 2000)
     assert len(f) <= 2000 < len(m.faces)
     scene = StaticScene.build(m.vertices, m.faces, max_faces=2000)
     assert scene.source_faces == len(m.faces) and len(scene.faces) <= 2000

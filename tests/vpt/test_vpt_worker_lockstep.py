@@ -15,8 +15,8 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     Alignment,
     Frame,
-    HeadPose,
     Header,
+    HeadPose,
     HologramState,
     HologramStates,
     ModelBlob,
