@@ -157,8 +157,9 @@ _OPEN: weakref.WeakSet[ZenohBus] = weakref.WeakSet()
 def _direct(fn: Callable[[Any], None], drop: Callable[[], None] | None = None) -> Any:
     """A callback run on the Zenoh thread itself (``indirect=False``): our
     callbacks only decode and post to an inbox, and skipping zenoh-python's
-    extra hand-off thread cuts a loopback round trip about fourfold (~160 us
-    to ~40 us median, measured here). Falls back if the option goes away."""
+    extra hand-off thread shortens a round trip between two processes through
+    a router (measured here on a busy 2-core machine: ~250 us median instead
+    of ~370-630 us). Falls back if the option goes away."""
     try:
         return zenoh.handlers.Callback(fn, drop, indirect=False)
     except TypeError:  # pragma: no cover - an older or newer zenoh-python
