@@ -36,7 +36,7 @@ from typing import Any
 import zenoh
 
 from sarw_edge.bus.base import Bus, Handler, LivelinessHandler, QueryHandler, ReplyHandler
-from sarw_edge.errors import BusError, ConfigError, ProtocolError
+from sarw_edge.errors import BusError, ConfigError, ProtocolError, SarwError
 from sarw_edge.protocol.codec import DEFAULT_LIMITS, Limits, encode, encoding_for
 from sarw_edge.protocol.frames import Frame
 from sarw_edge.protocol.wire import decode_sample
@@ -300,7 +300,14 @@ class ZenohBus(Bus):
                         self._reject(key, got)
                         return
                     frame = got
-                for rk, rf in handler(key, frame):
+                try:
+                    replies = handler(key, frame)
+                except SarwError as err:
+                    # bad input found by the handler: counted like a bad frame,
+                    # and the querier gets no reply from us
+                    self.reject(key, err)  # type: ignore[arg-type]
+                    return
+                for rk, rf in replies:
                     query.reply(rk, encode(rf), encoding=encoding_for(rf))
 
         def on_query(query: zenoh.Query) -> None:

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
 from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus, settings_from_flags
-from sarw_edge.errors import BusError, ConfigError, DecodeError, ProtocolError
+from sarw_edge.errors import BusError, ConfigError, DecodeError, ProtocolError, ValidationError
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import encode
 from sarw_edge.protocol.frames import Frame, Header, HeadPose, NodeHealth, Pose, RosMessage
@@ -222,3 +223,39 @@ def test_settings_layering_and_errors(tmp_path: object) -> None:
         ZenohSettings(config_file="/nonexistent/zenoh.json5").to_config()
     conf = ZenohSettings(cfg=('mode:"client"',)).to_config()
     assert "client" in str(conf.get_json("mode"))
+
+
+def test_queryable_handler_error_is_counted_not_fatal(net: tuple[ZenohBus, ZenohBus]) -> None:
+    a, b = net
+    rejected: list[object] = []
+    a.reject = lambda k, e: rejected.append(e)
+
+    def handler(key: str, payload: Frame | None) -> list[tuple[str, Frame]]:
+        raise ValidationError("hologram_id", "a known hologram", "nope")
+
+    q = a.declare_queryable(f"sarw/{WS}/ros/err", handler)
+    try:
+        with Server(a):
+            assert b.query(f"sarw/{WS}/ros/err", timeout=1.0) == []
+        assert wait_for(lambda: bool(rejected), 5)
+    finally:
+        q.undeclare()
+        a.reject = lambda k, e: None
+
+
+def test_config_file_then_flags(tmp_path: Path) -> None:
+    port = free_port()
+    conf = tmp_path / "zenoh.json5"
+    conf.write_text(
+        '{ mode: "peer", listen: { endpoints: ["tcp/127.0.0.1:PORT"] }, scouting: { multicast: { enabled: false } } }'.replace(
+            "PORT", str(port)
+        )
+    )
+    with (
+        open_bus(WS, ZenohSettings(config_file=str(conf))) as a,
+        open_bus(WS, ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{port}",))) as b,
+    ):
+        got: list[Frame] = []
+        key = keys.key(WS, "ros", topic="conf")
+        b.subscribe(key, lambda k, f: got.append(f))
+        assert wait_for(lambda: (a.publish(key, ros("conf")), bool(got))[1], 20, drain=b)
