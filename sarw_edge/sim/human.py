@@ -440,7 +440,11 @@ class HumanAgent:
 
     def _table_spot(self, table: dict[str, HoloView], hid: str) -> FloatArray:
         """A free spot on the table (not within 12 cm of a hologram already there)."""
-        on = [v.T_map_hologram[:3, 3] for h, v in table.items() if h != hid and self.world.on_table(v.T_map_hologram[:3, 3])]
+        on = [
+            v.T_map_hologram[:3, 3]
+            for h, v in table.items()
+            if h != hid and self.world.on_table(v.T_map_hologram[:3, 3])
+        ]
         n = len(self.world.scenario.holograms)
         for k in range(n):
             p = np.asarray(self.world.table_slot(k, n))

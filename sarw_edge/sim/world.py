@@ -19,9 +19,9 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
+from sarw_edge.data.models import game_model_bytes, read_model_file
 from sarw_edge.errors import ConfigError
 from sarw_edge.holograms import GAME_MESHES, HologramModel, load_model
-from sarw_edge.data.models import game_model_bytes, read_model_file
 from sarw_edge.planning.grid import OccupancyGrid
 from sarw_edge.sim.scenario import FurnitureKind, FurnitureSpec, HologramSpec, Scenario
 

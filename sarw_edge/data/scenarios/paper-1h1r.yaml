@@ -12,16 +12,16 @@ furniture:
   - {name: table, kind: table, center: [1.0, -1.3], size: [1.2, 0.7, 0.75]}
   # desk: local +x is its open front; yaw 90 turns the front to +y, 0.75 m from the wall
   - {name: desk, kind: desk, center: [2.2, 2.95], size: [0.6, 1.2, 0.75], yaw_deg: 90.0}
-  - {name: shelf, kind: box, center: [-3.2, -0.5], size: [0.4, 1.0, 2.0]}
+  - {name: shelf, kind: box, center: [-3.2, -0.5], size: [0.3, 1.0, 2.0]}
   - {name: cabinet, kind: box, center: [2.8, 1.0], size: [0.5, 0.8, 0.9]}
   - {name: crate, kind: box, center: [-1.5, 2.5], size: [0.6, 0.6, 0.5]}
 holograms:
-  - {id: bottle, model: bottle, position: [2.8, 1.0, 0.9]}
+  - {id: bottle, model: bottle, position: [2.62, 1.0, 0.9]}
   - {id: roman_tomato, model: roman_tomato, position: [2.0, -2.8, 0.0]}
-  - {id: apple, model: apple, position: [-1.5, 2.5, 0.5]}
+  - {id: apple, model: apple, position: [-1.5, 2.26, 0.5]}
   - {id: carrot, model: carrot, position: [-2.5, -2.8, 0.0], yaw_deg: 30.0}
-  - {id: tomato, model: tomato, position: [-3.2, -0.5, 2.0]}
-  - {id: cabbage, model: cabbage, position: [2.2, 3.12, 0.0]}
+  - {id: tomato, model: tomato, position: [-3.1, -0.5, 2.0]}
+  - {id: cabbage, model: cabbage, position: [2.2, 3.17, 0.0]}
 humans:
   - {id: h1, start: [0.0, 0.0], yaw_deg: 0.0, headset: {x: 0.4, y: -0.2, z: 0.0, yaw_deg: 15.0}}
 robots:

@@ -1,0 +1,120 @@
+"""``game-referee``: runs one resource-collection game and reports it.
+
+Waits until the coordinator's table holds every hologram of the scenario
+(the coordinator preloads them), then ``start_delay_s`` more (the other nodes
+settle), publishes ``GameEvent(kind="start")`` on ``game/events``; then, at
+each change of the table, ``collected`` (hologram, agent, seconds since the
+start) and finally ``end`` (``detail`` complete or timeout, ``value`` the
+completion time). With ``print_progress`` it prints each event and a summary
+on stdout. With ``finish: true`` the node finishes ``linger_s`` after the end
+(the runtime's contract: a node that sets ``finished`` exits 0, and
+``stop_device_on_exit: true`` in the device file then stops the device).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from sarw_edge.node.base import Node
+from sarw_edge.nodes._hologram_table import HologramTable
+from sarw_edge.protocol.frames import GameEvent, HologramState
+from sarw_edge.sim.referee import Collected, Ended, Referee, RefereeEvent, Uncollected
+from sarw_edge.sim.scenario import load_scenario
+from sarw_edge.sim.world import World
+
+
+@dataclass(frozen=True)
+class GameRefereeParams:
+    scenario: str = "paper-1h1r"
+    start_delay_s: float = 2.0
+    time_limit_s: float = 900.0
+    rate_hz: float = 2.0
+    print_progress: bool = True
+    finish: bool = True
+    linger_s: float = 1.0
+
+
+class GameReferee(Node[GameRefereeParams]):
+    KIND = "game-referee"
+    Params = GameRefereeParams
+
+    def start(self) -> None:
+        p = self.params
+        self.world = World.build(load_scenario(p.scenario))
+        self.referee: Referee | None = None
+        self.ready_at: float | None = None
+        self.events: list[RefereeEvent] = []
+        self.finished = False
+        self.table = HologramTable(on_change=self.on_change)
+        self.table.attach(self)
+        self.tick_hz = p.rate_hz
+
+    def _say(self, text: str) -> None:
+        if self.params.print_progress:
+            print(text, file=sys.stdout, flush=True)
+
+    def _event(
+        self, kind: str, now: float, hologram_id: str = "", agent_id: str = "", detail: str = "", value: float = 0.0
+    ) -> None:
+        self.publish(
+            self.key("game.events"),
+            GameEvent(self.header("map", stamp=now, stream="game"), kind, hologram_id, agent_id, detail, value),
+        )
+
+    def on_change(self, changed: list[HologramState]) -> None:
+        if self.referee is None:
+            return
+        now = self.clock.now()
+        for ev in self.referee.update(changed, now):
+            self._report(ev, now)
+
+    def _report(self, ev: RefereeEvent, now: float) -> None:
+        self.events.append(ev)
+        n = len(self.world.scenario.holograms)
+        assert self.referee is not None
+        if isinstance(ev, Collected):
+            self._event("collected", now, ev.hologram_id, ev.agent_id, value=ev.t)
+            self._say(
+                f"[{ev.t:7.1f} s] {ev.hologram_id} collected by {ev.agent_id or '?'} ({len(self.referee.collected)}/{n})"
+            )
+        elif isinstance(ev, Uncollected):
+            self._event("uncollected", now, ev.hologram_id, ev.agent_id, value=ev.t)
+            self._say(f"[{ev.t:7.1f} s] {ev.hologram_id} taken off the table by {ev.agent_id or '?'}")
+        elif isinstance(ev, Ended):
+            self._event("end", now, detail=ev.reason, value=ev.t)
+            self._say(self.referee.summary())
+
+    def tick(self, now: float) -> None:
+        wanted = {h.id for h in self.world.scenario.holograms}
+        if self.referee is None:
+            if not wanted <= set(self.table.states):
+                return
+            if self.ready_at is None:
+                self.ready_at = now
+                self._say(
+                    f"game {self.world.scenario.name}: {len(wanted)} holograms in place; starting in {self.params.start_delay_s:.0f} s"
+                )
+            if now - self.ready_at >= self.params.start_delay_s:
+                self.referee = Referee(self.world, now, self.params.time_limit_s)
+                self._event("start", now, detail=self.world.scenario.name)
+                self._say(
+                    f"[    0.0 s] game started: collect {len(wanted)} holograms onto the {self.world.scenario.table}"
+                )
+            return
+        if self.referee.ended is None:
+            for ev in self.referee.update(self.table.states.values(), now):
+                self._report(ev, now)
+        elif self.params.finish and now - self.started_ended_at(now) >= self.params.linger_s:
+            self.finished = True
+
+    def started_ended_at(self, now: float) -> float:
+        assert self.referee is not None and self.referee.ended is not None
+        return self.referee.started_at + self.referee.ended.t
+
+    @property
+    def result(self) -> Ended | None:
+        return None if self.referee is None else self.referee.ended
+
+
+NODE = GameReferee

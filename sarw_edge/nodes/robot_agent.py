@@ -1,0 +1,401 @@
+"""``robot-agent``: the robot's decisions in the shared workspace (paper III-E).
+
+Nothing in it is special to the simulation: it reads what a real robot has
+on the bus and commands its base.
+
+Inputs: ``human/*/vpt/objects`` (every human's object-level VPT, from the
+VPT workers), the coordinator's hologram table (``holograms.state``,
+snapshot at start), the models' bytes (``model/<hash>``: their circumscribed
+spheres), ``robot/*/pose`` (itself and the other robots), ``robot/*/cmd``
+(the other robots' current goals, ``goal_id``), ``coord/ownership``.
+
+Decision, at ``rate_hz``:
+
+1. **Candidates**: holograms not on the table (``map``'s drop zone), held by
+   nobody (or by this robot), not refused to it in the last ``backoff_s``.
+2. **Rank** them with :func:`sarw_edge.planning.rank_targets` (``rule``; the
+   paper's by default: occluded for the humans first, then the highest cost),
+   from :func:`~sarw_edge.planning.priority.combine_views` of the fresh VPT.
+3. **Split** them between the robots with
+   :func:`~sarw_edge.planning.allocate` (every robot agent runs the same rule
+   on the robots' poses and current goals); the coordinator's exclusive
+   claims settle the rest.
+4. **Plan** on the occupancy grid of the room's map (the map's mesh between
+   ``z_band``, inflated by ``robot_radius + inflation_margin``) with the
+   ``planner`` (A* by default) to a spot from which the interaction rule
+   fires, and send the path on ``robot/<id>/cmd`` (RobotCommand, ``goal_id``
+   the hologram).
+5. When :class:`~sarw_edge.manipulation.GroundRule` fires (floor circles of
+   the spheres, enlarged 20%), stop, claim (ClaimLink, agent kind robot); on
+   the grant, carry it (:class:`~sarw_edge.manipulation.Carry`: on top of the
+   robot at ``carry_height``, ``HologramMove`` at ``move_hz``) to the table,
+   put it on a free spot of the table and release it.
+
+The map (``map``: a scenario name or file) stands for the robot's prebuilt
+map of the room (the paper's RTAB-Map): its real surfaces and the table the
+game collects onto.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sarw_edge.errors import ConfigError, PlanningError
+from sarw_edge.geometry import matrix_from_pose_msg, matrix_from_yaw, pose_msg_from_matrix
+from sarw_edge.holograms.cache import ModelCache
+from sarw_edge.manipulation import Carry, CarryState, ClaimLink, ClaimStatus, ClaimView, GroundRule
+from sarw_edge.node.base import Node
+from sarw_edge.nodes._hologram_table import HologramTable
+from sarw_edge.planning import Candidate, OccupancyGrid, TaskPriority, allocate, rank_targets
+from sarw_edge.planning.planner import planner_by_name
+from sarw_edge.planning.priority import combine_views
+from sarw_edge.protocol.frames import (
+    AgentKind,
+    Frame,
+    GameEvent,
+    HologramMove,
+    ModelBlob,
+    Pose,
+    RobotCommand,
+    RobotPose,
+    VptObject,
+    VptObjects,
+)
+from sarw_edge.sim.scenario import load_scenario
+from sarw_edge.sim.world import World
+
+FloatArray = NDArray[np.float64]
+
+
+class Phase(StrEnum):
+    IDLE = "idle"
+    GOTO = "goto"
+    CLAIMING = "claiming"
+    CARRY = "carry"
+    RELEASING = "releasing"
+
+
+@dataclass(frozen=True)
+class RobotAgentParams:
+    """``sphere_radius``: the robot's circumscribed sphere for the interaction
+    rule (a TurtleBot2 with its Kinect: about 0.3 m). ``z_band``: heights of
+    the map that block the base (floor excluded, up to the robot's top)."""
+
+    robot_id: str = "r1"
+    map: str = "paper-1h1r"
+    rate_hz: float = 5.0
+    rule: TaskPriority = TaskPriority.OCCLUDED_THEN_COST
+    planner: str = "astar"
+    grid_resolution: float = 0.1
+    robot_radius: float = 0.177
+    inflation_margin: float = 0.05
+    z_band: tuple[float, float] = (0.05, 0.6)
+    sphere_radius: float = 0.3
+    carry_height: float = 0.5
+    move_hz: float = 10.0
+    max_speed: float = 0.0
+    replan_s: float = 3.0
+    backoff_s: float = 5.0
+    vpt_stale_s: float = 3.0
+    #: metres inside the interaction distance that the approach spot keeps
+    reach_margin: float = 0.03
+    #: act only after a ``game/events`` ``start`` (a game's rule), else at once
+    wait_for_start: bool = False
+
+
+class RobotAgent(Node[RobotAgentParams]):
+    KIND = "robot-agent"
+    Params = RobotAgentParams
+
+    def start(self) -> None:
+        p = self.params
+        if p.rate_hz <= 0:
+            raise ConfigError(f"rate_hz: expected > 0, got {p.rate_hz}", field="rate_hz")
+        self.world = World.build(load_scenario(p.map))
+        mesh = self.world.room_mesh
+        raw = OccupancyGrid.from_mesh(self.world.bounds, p.grid_resolution, mesh.vertices, mesh.faces, p.z_band)
+        # the table and furniture footprints are in the map's mesh; also block their inside
+        raw = raw.union(OccupancyGrid.from_boxes(self.world.bounds, p.grid_resolution, self.world.footprints()))
+        self.grid = raw.inflate(p.robot_radius + p.inflation_margin)
+        self.planner = planner_by_name(p.planner)
+        self.rule = GroundRule(radius=p.sphere_radius)
+        self.models = ModelCache()
+        self._model_wait: dict[str, float] = {}
+        self.table = HologramTable(on_change=lambda _: self._fetch_models())
+        self.table.attach(self)
+        self.claims = ClaimLink(self, AgentKind.ROBOT, agent_id=p.robot_id, on_change=self.on_claim)
+        self.carry = Carry(rate_hz=p.move_hz)
+        self.views: dict[str, tuple[float, list[VptObject]]] = {}
+        self.robots: dict[str, tuple[float, float]] = {}
+        self.goals: dict[str, str] = {}
+        self.pose: FloatArray | None = None
+        self.phase = Phase.IDLE
+        self.target = ""
+        self.target_xy: tuple[float, float] | None = None
+        self.path_sent_at = -math.inf
+        self.refused: dict[str, float] = {}
+        self.decisions: list[tuple[float, str, str]] = []
+        self.subscribe(self.pattern("human.vpt.objects"), VptObjects, self.on_vpt)
+        self.subscribe(self.pattern("robot.pose"), RobotPose, self.on_pose)
+        self.subscribe(self.pattern("robot.cmd"), RobotCommand, self.on_cmd)
+        self.subscribe(self.pattern("game.events"), GameEvent, self.on_game)
+        self.active = not p.wait_for_start
+        self.tick_hz = p.rate_hz
+
+    # ------------------------------------------------------------------ inputs
+
+    def on_vpt(self, key: str, frame: VptObjects) -> None:
+        self.views[frame.human_id] = (self.clock.now(), list(frame.objects))
+
+    def on_pose(self, key: str, frame: RobotPose) -> None:
+        self.robots[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
+        if frame.robot_id == self.params.robot_id:
+            self.pose = matrix_from_pose_msg(frame.pose)
+
+    def on_game(self, key: str, ev: GameEvent) -> None:
+        if ev.kind == "start":
+            self.active = True
+
+    def on_cmd(self, key: str, frame: RobotCommand) -> None:
+        if frame.robot_id != self.params.robot_id:
+            self.goals[frame.robot_id] = frame.goal_id
+
+    def _fetch_models(self) -> None:
+        now = self.clock.now()
+        for s in self.table.states.values():
+            h = s.model_hash
+            if h in self.models or self._model_wait.get(h, -math.inf) > now:
+                continue
+            self._model_wait[h] = now + 2.0
+            self.request(self.key("model", model_hash=h), None, self.on_model)
+
+    def on_model(self, replies: list[tuple[str, Frame]]) -> None:
+        for _key, frame in replies:
+            if isinstance(frame, ModelBlob) and frame.model_hash not in self.models:
+                self.models.load_blob(frame)
+                self.count("models_loaded")
+
+    # ------------------------------------------------------------------ claims
+
+    def on_claim(self, view: ClaimView) -> None:
+        now = self.clock.now()
+        hid = view.hologram_id
+        if (
+            view.status is ClaimStatus.GRANTED
+            and self.carry.state is CarryState.CLAIMING
+            and hid == self.carry.hologram_id
+        ):
+            self.carry.granted()
+            self.phase = Phase.CARRY
+            self.decisions.append((now, "carry", hid))
+            self._go_to_table(now)
+        elif view.status is ClaimStatus.REFUSED:
+            if self.carry.state is CarryState.CLAIMING and hid == self.carry.hologram_id:
+                self.carry.refused()
+            self.refused[hid] = now
+            self.count("claims_refused")
+            self._idle()
+        elif view.status is ClaimStatus.RELEASED and self.carry.state is CarryState.RELEASING:
+            self.carry.released()
+            self.decisions.append((now, "released", hid))
+            self.count("delivered")
+            self._idle()
+        elif view.status is ClaimStatus.LOST:
+            self.carry.lost()
+            self._idle()
+
+    def _idle(self) -> None:
+        self.phase = Phase.IDLE
+        self.target = ""
+        self.target_xy = None
+
+    # ------------------------------------------------------------------ geometry
+
+    def _sphere(self, hid: str) -> tuple[FloatArray, float] | None:
+        s = self.table.states.get(hid)
+        if s is None:
+            return None
+        m = self.models.get(s.model_hash)
+        if m is None:
+            return None
+        return np.asarray(m.sphere.center, dtype=np.float64), float(m.sphere.radius)
+
+    def _reachable(self, hid: str) -> bool:
+        sph = self._sphere(hid)
+        if sph is None or self.pose is None:
+            return False
+        c, r = sph
+        ok = self.rule.reachable(self.pose, self.table.matrix(hid)[None], c[None], np.array([r]))
+        return bool(ok[0])
+
+    def _send_path(self, waypoints: FloatArray, goal_id: str, now: float) -> None:
+        rid = self.params.robot_id
+        path = [(float(x), float(y), 0.0) for x, y in waypoints]
+        self.publish(
+            self.key("robot.cmd", robot_id=rid),
+            RobotCommand(
+                self.header("map", stamp=now, stream="cmd"), rid, path, self.params.max_speed, goal_id=goal_id
+            ),
+        )
+        self.path_sent_at = now
+
+    def _stop(self, now: float, goal_id: str = "") -> None:
+        rid = self.params.robot_id
+        self.publish(
+            self.key("robot.cmd", robot_id=rid),
+            RobotCommand(self.header("map", stamp=now, stream="cmd"), rid, [], goal_id=goal_id),
+        )
+
+    def _plan_to(self, goal: tuple[float, float], goal_id: str, now: float) -> bool:
+        assert self.pose is not None
+        start = (float(self.pose[0, 3]), float(self.pose[1, 3]))
+        try:
+            path = self.planner.plan(self.grid, start, goal)
+        except PlanningError:
+            self.count("no_path")
+            return False
+        self._send_path(path.waypoints[1:] if len(path.waypoints) > 1 else path.waypoints, goal_id, now)
+        return True
+
+    def _approach(self, hid: str) -> tuple[float, float] | None:
+        """A free spot from which the interaction rule fires, nearest the robot."""
+        sph = self._sphere(hid)
+        if sph is None or self.pose is None:
+            return None
+        c, r = sph
+        centre = self.table.matrix(hid) @ np.append(c, 1.0)
+        reach = (1.0 + self.rule.enlarge) * (self.rule.radius + r) - self.params.reach_margin
+        cells = self.grid.free_cells_within(float(centre[0]), float(centre[1]), reach)
+        if len(cells) == 0:
+            return None
+        k = int(np.argmin(np.hypot(cells[:, 0] - self.pose[0, 3], cells[:, 1] - self.pose[1, 3])))
+        return (float(cells[k, 0]), float(cells[k, 1]))
+
+    def _table_spot(self, hid: str) -> Pose:
+        on = [
+            self.table.position(h)
+            for h in self.table.states
+            if h != hid and self.world.on_table(self.table.position(h))
+        ]
+        n = len(self.world.scenario.holograms)
+        yaw = 0.0 if self.pose is None else math.atan2(self.pose[1, 0], self.pose[0, 0])
+        for k in reversed(range(n)):  # robots fill the table from the other end than humans
+            p = np.asarray(self.world.table_slot(k, n))
+            if all(math.hypot(*(p[:2] - q[:2])) > 0.12 for q in on):
+                return pose_msg_from_matrix(matrix_from_yaw(yaw, p))
+        return pose_msg_from_matrix(matrix_from_yaw(yaw, self.world.table_slot(n - 1, n)))
+
+    def _go_to_table(self, now: float) -> None:
+        if self.pose is None:
+            return
+        t = self.world.table
+        cells = self.grid.free_cells_within(t.center[0], t.center[1], max(t.size[:2]) / 2 + 0.45)
+        if len(cells) == 0:
+            cells = self.grid.free_cells_within(t.center[0], t.center[1], 2.0)
+        k = int(np.argmin(np.hypot(cells[:, 0] - self.pose[0, 3], cells[:, 1] - self.pose[1, 3])))
+        self.target_xy = (float(cells[k, 0]), float(cells[k, 1]))
+        if not self._plan_to(self.target_xy, self.carry.hologram_id, now):
+            self._send_path(np.array([self.target_xy]), self.carry.hologram_id, now)
+
+    # ------------------------------------------------------------------ decisions
+
+    def candidates(self, now: float) -> list[Candidate]:
+        fresh = {h: objs for h, (t, objs) in self.views.items() if now - t <= self.params.vpt_stale_s}
+        ids = [
+            hid
+            for hid, s in self.table.states.items()
+            if s.owner in ("", self.params.robot_id)
+            and not self.world.on_table(self.table.position(hid))
+            and now - self.refused.get(hid, -math.inf) > self.params.backoff_s
+            and self._sphere(hid) is not None
+        ]
+        looks = combine_views(fresh, ids)
+        out = []
+        for hid in ids:
+            occluded, cost = looks[hid]
+            p = self.table.position(hid)
+            out.append(Candidate(hid, (float(p[0]), float(p[1]), float(p[2])), occluded, cost))
+        return out
+
+    def choose(self, now: float) -> str | None:
+        """The hologram this robot should fetch now (None: nothing to do)."""
+        if self.pose is None:
+            return None
+        me = self.params.robot_id
+        xy = (float(self.pose[0, 3]), float(self.pose[1, 3]))
+        ranked = rank_targets(self.candidates(now), self.params.rule, xy)
+        robots = dict(self.robots)
+        robots[me] = xy
+        current = {r: g for r, g in self.goals.items() if g and r in robots}
+        if self.target:
+            current[me] = self.target
+        return allocate(robots, ranked, current).of(me)
+
+    def tick(self, now: float) -> None:
+        self.claims.tick(now)
+        if self.pose is None or not self.active:
+            return
+        if self.carry.state is CarryState.CARRYING:
+            pose = self.carry.follow(self.pose, now)
+            if pose is not None:
+                hid = self.carry.hologram_id
+                self.publish(
+                    self.key("hologram.move", hologram_id=hid),
+                    HologramMove(self.header("map", stamp=now, stream="move"), hid, self.params.robot_id, pose),
+                )
+        if self.phase is Phase.IDLE or self.phase is Phase.GOTO:
+            self._pursue(now)
+        elif self.phase is Phase.CARRY:
+            assert self.target_xy is not None
+            d = math.hypot(self.pose[0, 3] - self.target_xy[0], self.pose[1, 3] - self.target_xy[1])
+            if d < 0.15:
+                self._stop(now)
+                place = self.carry.put_down(place=self._table_spot(self.carry.hologram_id))
+                self.phase = Phase.RELEASING
+                self.claims.release(self.carry.hologram_id, place)
+            elif now - self.path_sent_at > self.params.replan_s * 3:
+                self._go_to_table(now)
+
+    def _pursue(self, now: float) -> None:
+        hid = self.choose(now)
+        if hid is None:
+            if self.phase is Phase.GOTO:
+                self._stop(now)
+            self._idle()
+            return
+        if hid != self.target:
+            self.target = hid
+            self.target_xy = None
+            self.phase = Phase.GOTO
+            self.decisions.append((now, "target", hid))
+        assert self.pose is not None
+        if self._reachable(hid):
+            self._stop(now, hid)
+            T_top = self.pose @ matrix_from_yaw(0.0, (0.0, 0.0, self.params.carry_height))
+            self.carry.start(hid, self.pose, T_top)
+            self.phase = Phase.CLAIMING
+            self.claims.claim(hid)
+            self.count("claims")
+            return
+        goal = self._approach(hid)
+        if goal is None:
+            self.refused[hid] = now
+            self._idle()
+            return
+        moved = self.target_xy is None or math.dist(goal, self.target_xy) > 0.3
+        if moved or now - self.path_sent_at > self.params.replan_s:
+            self.target_xy = goal
+            if not self._plan_to(goal, hid, now):
+                self.refused[hid] = now
+                self._idle()
+
+    def health_counters(self) -> dict[str, float]:
+        return {"phase_carry": float(self.phase is Phase.CARRY)}
+
+
+NODE = RobotAgent

@@ -1,0 +1,142 @@
+"""``sim-human``: a simulated participant of the resource-collection game.
+
+Wires :class:`sarw_edge.sim.human.HumanAgent` to the bus. Each tick
+(``rate_hz``) the human moves, looks at the *true* scene with its own eyes
+(the VPT core on the room and the coordinator's hologram table: never the
+robot's VPT output) and acts through the coordinator like a headset app:
+
+* publishes its true head on ``sim/human/<id>/truth`` (HeadPose in ``map``),
+  which the ``sim-headset`` turns into what a headset reports and the
+  ``sim-robot`` cameras see;
+* claims (``OwnershipClaim``, agent kind human) through
+  :class:`~sarw_edge.manipulation.ClaimLink`, publishes ``HologramMove`` while
+  it holds a hologram, and releases it on the table;
+* stops acting when the referee's ``game/events`` says ``end``.
+
+Its :class:`~sarw_edge.sim.traits.HumanTraits` are drawn from the node's seed
+(``randomize``), or the table's central values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sarw_edge.errors import ConfigError
+from sarw_edge.geometry import pose_msg_from_matrix
+from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
+from sarw_edge.node.base import Node
+from sarw_edge.nodes._hologram_table import HologramTable
+from sarw_edge.protocol.frames import AgentKind, GameEvent, HeadPose, HologramMove
+from sarw_edge.sim.eyes import Eyes
+from sarw_edge.sim.human import ClaimIntent, HoloView, HumanAgent, MoveIntent, ReleaseIntent
+from sarw_edge.sim.scenario import load_scenario
+from sarw_edge.sim.traits import HumanTraits, sample_traits
+from sarw_edge.sim.world import World
+from sarw_edge.vpt.fov import Headset, fov_of
+
+
+@dataclass(frozen=True)
+class SimHumanParams:
+    """``human_id`` must be one of the scenario's humans. ``eyes_resolution``:
+    the size of the places the human remembers having seen (metres)."""
+
+    human_id: str = "h1"
+    scenario: str = "paper-1h1r"
+    rate_hz: float = 5.0
+    randomize: bool = True
+    headset: Headset = Headset.HOLOLENS1
+    eyes_resolution: float = 0.25
+
+
+class SimHuman(Node[SimHumanParams]):
+    KIND = "sim-human"
+    Params = SimHumanParams
+
+    def start(self) -> None:
+        p = self.params
+        if p.rate_hz <= 0:
+            raise ConfigError(f"rate_hz: expected > 0, got {p.rate_hz}", field="rate_hz")
+        self.world = World.build(load_scenario(p.scenario))
+        spec = next((h for h in self.world.scenario.humans if h.id == p.human_id), None)
+        if spec is None:
+            raise ConfigError(f"human_id: {p.human_id!r} is not a human of scenario {p.scenario!r}", field="human_id")
+        self.traits = sample_traits(self.rng) if p.randomize else HumanTraits()
+        eyes = Eyes(self.world, fov_of(p.headset), p.eyes_resolution)
+        self.agent = HumanAgent(
+            p.human_id, self.world, self.traits, spec.start, math.radians(spec.yaw_deg), self.rng, eyes
+        )
+        self.table = HologramTable()
+        self.table.attach(self)
+        self.claims = ClaimLink(self, AgentKind.HUMAN, agent_id=p.human_id, on_change=self.on_claim)
+        self.subscribe(self.pattern("game.events"), GameEvent, self.on_game)
+        self.game_over = False
+        self.started = False
+        self.tick_hz = p.rate_hz
+
+    def on_game(self, key: str, ev: GameEvent) -> None:
+        if ev.kind == "end":
+            self.game_over = True
+        elif ev.kind == "start":
+            self.started = True
+
+    def _view(self) -> dict[str, HoloView]:
+        return {hid: HoloView(self.table.matrix(hid), s.owner) for hid, s in self.table.states.items()}
+
+    def on_claim(self, view: ClaimView) -> None:
+        now = self.clock.now()
+        if view.status is ClaimStatus.GRANTED:
+            self.agent.on_claim(view.hologram_id, True, now, self._view())
+            self.count("grabs")
+        elif view.status is ClaimStatus.REFUSED:
+            self.agent.on_claim(view.hologram_id, False, now, self._view())
+            self.count("claims_refused")
+        elif view.status is ClaimStatus.RELEASED:
+            self.agent.on_released(view.hologram_id, True, now, self._view())
+        elif view.status is ClaimStatus.LOST:
+            self.agent.holding = ""
+            self.agent.on_claim(view.hologram_id, False, now, self._view())
+
+    def tick(self, now: float) -> None:
+        self.claims.tick(now)
+        self.publish(
+            self.key("sim.human", human_id=self.params.human_id),
+            HeadPose(
+                self.header("map", stamp=now, stream="truth"),
+                self.params.human_id,
+                pose_msg_from_matrix(self.agent.T_map_head()),
+            ),
+        )
+        if not self.started or not self.table.states:
+            return
+        for intent in self.agent.step(now, self._view(), self.game_over):
+            if isinstance(intent, ClaimIntent):
+                self.claims.claim(intent.hologram_id)
+            elif isinstance(intent, MoveIntent):
+                if self.claims.status(intent.hologram_id) is ClaimStatus.GRANTED:
+                    self.publish(
+                        self.key("hologram.move", hologram_id=intent.hologram_id),
+                        HologramMove(
+                            self.header("map", stamp=now, stream="move"),
+                            intent.hologram_id,
+                            self.params.human_id,
+                            pose_msg_from_matrix(intent.T_map_hologram),
+                        ),
+                    )
+            elif isinstance(intent, ReleaseIntent):
+                self.claims.release(intent.hologram_id, pose_msg_from_matrix(intent.T_map_hologram))
+                self.count("releases")
+
+    def health_counters(self) -> dict[str, float]:
+        return {"collected": float(len(self.agent.collected)), "known": float(len(self.agent.known))}
+
+    @property
+    def trace(self) -> list[tuple[float, float, float]]:
+        return self.agent.trace
+
+
+NODE = SimHuman
+
+__all__ = ["NODE", "SimHuman", "SimHumanParams", "np"]

@@ -1,0 +1,196 @@
+"""``sim-robot``: a simulated TurtleBot2 with a Kinect v2, publishing what its
+real drivers and localiser would.
+
+* takes ``robot/<id>/cmd`` (:class:`RobotCommand`: a path or a twist) and
+  moves a :class:`~sarw_edge.sim.base.DiffDriveBase` (0.7 m/s, 180 deg/s) at
+  ``rate_hz``;
+* ``robot/<id>/pose`` (RobotPose, ``T_map_base_link`` and body twist) at
+  ``pose_hz``, as a localiser gives it (optional noise), and ``tf/<id>``: the
+  dynamic ``map -> <id>/base_link`` and, once a second, the static
+  ``<id>/base_link -> <id>/camera`` (``camera_mount``);
+* a ray-cast RGB-D camera (:mod:`sarw_edge.sim.camera`) at ``camera_hz``
+  (0: off): ``cloud`` (PointCloud in ``<id>/camera``, the optical frame),
+  ``color`` (rgb8), ``depth`` (16UC1 mm, registered to colour),
+  ``camera_info``;
+* the person detector on that camera at ``keypoints_hz`` (0: off):
+  ``keypoints`` (BodyKeypoints, eyes/nose/neck in the camera frame, noise
+  ``keypoint_noise_m``) for each simulated human whose head it sees.
+
+Every rate comes from the device file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sarw_edge.errors import ConfigError
+from sarw_edge.geometry import matrix_from_pose_msg, matrix_from_yaw, pose_msg_from_matrix, transform_msg_from_matrix
+from sarw_edge.geometry.camera import camera_mount
+from sarw_edge.node.base import Node
+from sarw_edge.protocol.frames import (
+    BodyKeypoints,
+    CameraInfo,
+    HeadPose,
+    Image,
+    PointCloud,
+    RobotCommand,
+    RobotPose,
+    Transforms,
+)
+from sarw_edge.sim.base import BaseLimits, DiffDriveBase
+from sarw_edge.sim.camera import CameraModel, detect_heads, render
+from sarw_edge.sim.scenario import load_scenario
+from sarw_edge.sim.world import World
+from sarw_edge.vpt.raycast import make_caster
+
+
+@dataclass(frozen=True)
+class SimRobotParams:
+    """``camera_mount``: ``[x, y, z, roll, pitch, yaw]`` of the camera body on
+    the base (radians; pitch > 0 looks down). ``start``: ``[x, y, yaw_deg]``,
+    empty for the scenario's."""
+
+    robot_id: str = "r1"
+    scenario: str = "paper-1h1r"
+    rate_hz: float = 20.0
+    pose_hz: float = 10.0
+    camera_hz: float = 1.0
+    keypoints_hz: float = 5.0
+    camera_width: int = 64
+    camera_height: int = 40
+    keypoint_noise_m: float = 0.02
+    pose_noise_m: float = 0.0
+    camera_mount: list[float] = field(default_factory=lambda: [0.10, 0.0, 0.45, 0.0, 0.0, 0.0])
+    start: list[float] = field(default_factory=list)
+    max_linear: float = 0.7
+    max_angular_deg: float = 180.0
+
+
+class SimRobot(Node[SimRobotParams]):
+    KIND = "sim-robot"
+    Params = SimRobotParams
+
+    def start(self) -> None:
+        p = self.params
+        if p.rate_hz <= 0:
+            raise ConfigError(f"rate_hz: expected > 0, got {p.rate_hz}", field="rate_hz")
+        if len(p.camera_mount) != 6:
+            raise ConfigError(f"camera_mount: expected 6 numbers, got {p.camera_mount}", field="camera_mount")
+        self.world = World.build(load_scenario(p.scenario))
+        if p.start:
+            if len(p.start) != 3:
+                raise ConfigError(f"start: expected [x, y, yaw_deg], got {p.start}", field="start")
+            x, y, yaw = p.start
+        else:
+            spec = next((r for r in self.world.scenario.robots if r.id == p.robot_id), None)
+            if spec is None:
+                raise ConfigError(
+                    f"robot_id: {p.robot_id!r} is not a robot of scenario {p.scenario!r}", field="robot_id"
+                )
+            x, y, yaw = spec.start[0], spec.start[1], spec.yaw_deg
+        limits = BaseLimits(max_linear=p.max_linear, max_angular=math.radians(p.max_angular_deg))
+        self.base = DiffDriveBase(x, y, math.radians(yaw), limits)
+        m = p.camera_mount
+        self.T_base_cam = camera_mount(m[:3], m[3], m[4], m[5])
+        self.camera = CameraModel(p.camera_width, p.camera_height)
+        mesh = self.world.room_mesh
+        self.caster = make_caster(mesh.vertices, mesh.faces)
+        self.heads: dict[str, np.ndarray] = {}
+        self.cam_frame = f"{p.robot_id}/camera"
+        self.base_frame = f"{p.robot_id}/base_link"
+        now = self.clock.now()
+        self._due = {"pose": now, "camera": now, "keypoints": now, "static": now}
+        self._last = now
+        self.trace: list[tuple[float, float, float]] = []
+        self.subscribe(self.key("robot.cmd", robot_id=p.robot_id), RobotCommand, self.on_cmd)
+        self.subscribe(self.pattern("sim.human"), HeadPose, self.on_head)
+        self.tick_hz = p.rate_hz
+
+    def on_cmd(self, key: str, cmd: RobotCommand) -> None:
+        if cmd.path:
+            self.base.follow([(float(q[0]), float(q[1])) for q in cmd.path], cmd.max_speed)
+        else:
+            self.base.drive(cmd.linear, cmd.angular)
+        self.count("commands")
+
+    def on_head(self, key: str, frame: HeadPose) -> None:
+        self.heads[frame.human_id] = matrix_from_pose_msg(frame.pose)
+
+    def T_map_base(self) -> np.ndarray:
+        b = self.base
+        return matrix_from_yaw(b.yaw, (b.x, b.y, 0.0))
+
+    def _every(self, name: str, hz: float, now: float) -> bool:
+        if hz <= 0 or now + 1e-9 < self._due[name]:
+            return False
+        self._due[name] = max(self._due[name] + 1.0 / hz, now)
+        return True
+
+    def tick(self, now: float) -> None:
+        p = self.params
+        self.base.step(now - self._last)
+        self._last = now
+        T = self.T_map_base()
+        rid = p.robot_id
+        if self._every("pose", p.pose_hz, now):
+            Tm = T.copy()
+            if p.pose_noise_m > 0:
+                Tm[:2, 3] += self.rng.normal(0.0, p.pose_noise_m, 2)
+            self.trace.append((now, self.base.x, self.base.y))
+            b = self.base
+            self.publish(
+                self.key("robot.pose", robot_id=rid),
+                RobotPose(
+                    self.header("map", stamp=now, stream="pose"),
+                    rid,
+                    pose_msg_from_matrix(Tm),
+                    (b.v, 0.0, 0.0),
+                    (0.0, 0.0, b.w),
+                ),
+            )
+            self.publish(
+                self.key("tf", source_id=rid),
+                Transforms(
+                    self.header("map", stamp=now, stream="tf"),
+                    [transform_msg_from_matrix("map", self.base_frame, now, Tm)],
+                ),
+            )
+        if self._every("static", 1.0, now):
+            self.publish(
+                self.key("tf", source_id=rid),
+                Transforms(
+                    self.header(self.base_frame, stamp=now, stream="tf"),
+                    [transform_msg_from_matrix(self.base_frame, self.cam_frame, now, self.T_base_cam)],
+                    static=True,
+                ),
+            )
+        T_map_cam = T @ self.T_base_cam
+        if self._every("camera", p.camera_hz, now):
+            self._publish_camera(now, T_map_cam)
+        if self._every("keypoints", p.keypoints_hz, now) and self.heads:
+            dets = detect_heads(self.caster, self.camera, T_map_cam, self.heads, self.rng, p.keypoint_noise_m)
+            self.publish(
+                self.key("robot.keypoints", robot_id=rid),
+                BodyKeypoints(self.header(self.cam_frame, stamp=now, stream="keypoints"), rid, dets),
+            )
+            self.count("sightings", len(dets))
+
+    def _publish_camera(self, now: float, T_map_cam: np.ndarray) -> None:
+        rid = self.params.robot_id
+        cam = self.camera
+        fr = render(self.caster, cam, T_map_cam, self.world.scenario.room.height)
+        h = self.header(self.cam_frame, stamp=now, stream="camera")
+        self.publish(
+            self.key("robot.camera_info", robot_id=rid),
+            CameraInfo(h, rid, cam.width, cam.height, cam.fx, cam.fx, cam.cx, cam.cy, []),
+        )
+        self.publish(self.key("robot.cloud", robot_id=rid), PointCloud(h, rid, fr.points, fr.colors))
+        self.publish(self.key("robot.color", robot_id=rid), Image(h, rid, "rgb8", fr.rgb))
+        self.publish(self.key("robot.depth", robot_id=rid), Image(h, rid, "16UC1", fr.depth_mm))
+        self.count("frames")
+
+
+NODE = SimRobot

@@ -1,0 +1,159 @@
+"""Which nodes a simulated game runs, with their parameters: one function
+for the lockstep study and for device files (``sarw-edge sim device``).
+
+Rates are the study's by default (low: fast and still faithful, since the
+human moves at most 1.36 m/s and turns at most 90 deg/s, so 5 Hz steps are
+at most 0.27 m and 18 deg, less than the FoV's 30 deg width). The live
+device file raises them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from sarw_edge.geometry import quat_from_yaw
+from sarw_edge.sim.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Rates:
+    """Per-node rates in Hz (0: off)."""
+
+    human_hz: float = 5.0
+    headset_hz: float = 5.0
+    vpt_objects_hz: float = 2.0
+    vpt_regions_hz: float = 0.0
+    vpt_resolution: float = 0.2
+    agent_hz: float = 5.0
+    base_hz: float = 10.0
+    pose_hz: float = 5.0
+    camera_hz: float = 0.0
+    keypoints_hz: float = 0.0
+    coordinator_tick_hz: float = 10.0
+    move_hz: float = 5.0
+    referee_hz: float = 2.0
+
+
+STUDY_RATES = Rates()
+LIVE_RATES = Rates(
+    human_hz=10.0,
+    headset_hz=10.0,
+    vpt_objects_hz=5.0,
+    vpt_regions_hz=0.5,
+    vpt_resolution=0.2,
+    agent_hz=5.0,
+    base_hz=20.0,
+    pose_hz=10.0,
+    camera_hz=1.0,
+    keypoints_hz=5.0,
+    coordinator_tick_hz=50.0,
+    move_hz=10.0,
+    referee_hz=2.0,
+)
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    kind: str
+    id: str
+    params: dict[str, Any]
+
+
+def game_nodes(
+    scenario: Scenario,
+    scenario_ref: str,
+    rates: Rates = STUDY_RATES,
+    aligned_headsets: bool = True,
+    referee: bool = True,
+    print_progress: bool = False,
+    time_limit_s: float = 900.0,
+    finish: bool = False,
+) -> list[NodeSpec]:
+    """The nodes of one game. ``scenario_ref`` is how nodes load the scenario
+    (a built-in name or a path). ``aligned_headsets``: the headsets publish
+    ``head_map`` themselves (no alignment node)."""
+    holos = [
+        {
+            "id": h.id,
+            "model": h.model,
+            "position": list(h.position),
+            "orientation": list(map(float, quat_from_yaw(math.radians(h.yaw_deg)))),
+        }
+        for h in scenario.holograms
+    ]
+    out = [
+        NodeSpec(
+            "coordinator",
+            "coordinator",
+            {"holograms": holos, "tick_hz": rates.coordinator_tick_hz, "keepalive_hz": 0.5},
+        )
+    ]
+    if scenario.robots:
+        out.append(
+            NodeSpec(
+                "vpt-worker",
+                "vpt",
+                {
+                    "objects_hz": rates.vpt_objects_hz,
+                    "regions_hz": rates.vpt_regions_hz,
+                    "resolution": rates.vpt_resolution,
+                    "samples": 32,
+                },
+            )
+        )
+    for h in scenario.humans:
+        out.append(
+            NodeSpec(
+                "sim-headset",
+                f"headset-{h.id}",
+                {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.headset_hz, "publish_map": aligned_headsets},
+            )
+        )
+        out.append(
+            NodeSpec("sim-human", f"human-{h.id}", {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.human_hz})
+        )
+    for r in scenario.robots:
+        out.append(
+            NodeSpec(
+                "sim-robot",
+                f"base-{r.id}",
+                {
+                    "robot_id": r.id,
+                    "scenario": scenario_ref,
+                    "rate_hz": rates.base_hz,
+                    "pose_hz": rates.pose_hz,
+                    "camera_hz": rates.camera_hz,
+                    "keypoints_hz": rates.keypoints_hz,
+                },
+            )
+        )
+        out.append(
+            NodeSpec(
+                "robot-agent",
+                f"agent-{r.id}",
+                {
+                    "robot_id": r.id,
+                    "map": scenario_ref,
+                    "rate_hz": rates.agent_hz,
+                    "move_hz": rates.move_hz,
+                    "wait_for_start": referee,
+                },
+            )
+        )
+    if referee:
+        out.append(
+            NodeSpec(
+                "game-referee",
+                "referee",
+                {
+                    "scenario": scenario_ref,
+                    "rate_hz": rates.referee_hz,
+                    "print_progress": print_progress,
+                    "finish": finish,
+                    "time_limit_s": time_limit_s,
+                },
+            )
+        )
+    return out

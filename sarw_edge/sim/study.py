@@ -1,0 +1,304 @@
+"""The paper's pilot study (section IV-C), simulated: a Human group and a
+Human+Robot group of N trials each, between subjects (every trial draws its
+own participant), under the lockstep driver with a simulated clock.
+
+Each trial runs the same node classes as a live workspace
+(:func:`sarw_edge.sim.layout.game_nodes`): the coordinator, the VPT worker,
+the simulated headset, human and robot, the robot agent and the referee, on
+an in-memory bus. The gateway and the augmentation nodes stay out (the
+robot's decisions do not use them); the headsets publish their head pose in
+``map`` as if perfectly aligned (the alignment is tested on its own).
+
+Seeds: trial ``i`` of group ``g`` runs under ``seed_of(seed, g, i)``, so the
+same ``seed`` gives the same study and the two groups never share a
+participant.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sarw_edge import __version__
+from sarw_edge.node.base import Node
+from sarw_edge.node.lockstep import Lockstep
+from sarw_edge.nodes import node_class
+from sarw_edge.protocol.frames import (
+    GameEvent,
+    HologramMove,
+    HologramStates,
+    OwnershipGrant,
+    OwnershipRelease,
+    VptObjects,
+)
+from sarw_edge.sim.layout import STUDY_RATES, Rates, game_nodes
+from sarw_edge.sim.scenario import Scenario, load_scenario
+
+GROUPS = ("human", "human_robot")
+
+
+def seed_of(seed: int, group: str, trial: int) -> int:
+    """A trial's seed: stable across runs and platforms."""
+    h = hashlib.sha256(f"{seed}/{group}/{trial}".encode()).digest()
+    return int.from_bytes(h[:4], "little")
+
+
+class Recorder(Node[Any]):
+    """Listens to the game: events, ownership, moves and the first VPT
+    frame of each human (the robot's estimate at the start, Fig. 5b)."""
+
+    KIND = "study-recorder"
+
+    def start(self) -> None:
+        self.log: list[dict[str, Any]] = []
+        self.first_vpt: dict[str, VptObjects] = {}
+        self.owners: dict[str, str] = {}
+        self.conflicts = 0
+        self.foreign_moves = 0
+        self.start_t: float | None = None
+        self.subscribe(self.pattern("game.events"), GameEvent, self.on_game)
+        self.subscribe(self.pattern("coord.ownership"), None, self.on_ownership)
+        self.subscribe(self.pattern("hologram.move"), HologramMove, self.on_move)
+        self.subscribe(self.pattern("human.vpt.objects"), VptObjects, self.on_vpt)
+        self.subscribe(self.pattern("holograms.state"), HologramStates, self.on_states)
+
+    def _t(self) -> float:
+        return self.clock.now() - (self.start_t if self.start_t is not None else 0.0)
+
+    def on_game(self, key: str, ev: GameEvent) -> None:
+        if ev.kind == "start":
+            self.start_t = self.clock.now()
+        self.log.append({"t": round(self._t(), 3), "kind": ev.kind, "hologram_id": ev.hologram_id, "agent_id": ev.agent_id, "detail": ev.detail, "value": ev.value})
+
+    def on_ownership(self, key: str, frame: Any) -> None:
+        if isinstance(frame, OwnershipGrant):
+            old = self.owners.get(frame.hologram_id, "")
+            if old and old != frame.agent_id:
+                self.conflicts += 1
+            self.owners[frame.hologram_id] = frame.agent_id
+            self.log.append({"t": round(self._t(), 3), "kind": "grant", "hologram_id": frame.hologram_id, "agent_id": frame.agent_id})
+        elif isinstance(frame, OwnershipRelease):
+            self.owners.pop(frame.hologram_id, None)
+            self.log.append({"t": round(self._t(), 3), "kind": "release", "hologram_id": frame.hologram_id, "agent_id": frame.agent_id, "detail": frame.reason})
+
+    def on_states(self, key: str, frame: HologramStates) -> None:
+        for s in frame.states:
+            if s.owner:
+                self.owners[s.hologram_id] = s.owner
+            else:
+                self.owners.pop(s.hologram_id, None)
+
+    def on_move(self, key: str, frame: HologramMove) -> None:
+        if self.owners.get(frame.hologram_id) != frame.agent_id:
+            self.foreign_moves += 1
+
+    def on_vpt(self, key: str, frame: VptObjects) -> None:
+        self.first_vpt.setdefault(frame.human_id, frame)
+
+
+@dataclass
+class Trial:
+    group: str
+    index: int
+    seed: int
+    time_s: float
+    reason: str
+    events: list[dict[str, Any]]
+    traces: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
+    first_vpt: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    traits: dict[str, dict[str, float]] = field(default_factory=dict)
+    collected_by: dict[str, str] = field(default_factory=dict)
+    conflicts: int = 0
+    foreign_moves: int = 0
+    sim_steps: int = 0
+
+
+def run_game(
+    scenario: Scenario,
+    scenario_ref: str,
+    seed: int,
+    rates: Rates = STUDY_RATES,
+    time_limit_s: float = 900.0,
+    group: str = "",
+    index: int = 0,
+) -> Trial:
+    """Play one game under the lockstep driver; return its record."""
+    ls = Lockstep(workspace="study", seed=seed, health=False)
+    try:
+        rec = ls.add(Recorder, "recorder")
+        nodes: dict[str, Node[Any]] = {}
+        for spec in game_nodes(scenario, scenario_ref, rates, time_limit_s=time_limit_s):
+            nodes[spec.id] = ls.add(node_class(spec.kind), spec.id, spec.params)
+        referee = nodes["referee"]
+        steps = 0
+
+        def done() -> bool:
+            return getattr(referee, "result", None) is not None
+
+        while not done():
+            ls.step()
+            steps += 1
+            if ls.clock.now() > time_limit_s + 60.0:
+                break
+        result = getattr(referee, "result", None)
+        t = float(result.t) if result is not None else math.inf
+        reason = str(result.reason) if result is not None else "stalled"
+        traces: dict[str, list[tuple[float, float, float]]] = {}
+        traits: dict[str, dict[str, float]] = {}
+        for nid, n in nodes.items():
+            tr = getattr(n, "trace", None)
+            if tr:
+                traces[nid] = [(round(a, 2), round(b, 3), round(c, 3)) for a, b, c in tr[::2]]
+            tt = getattr(n, "traits", None)
+            if tt is not None:
+                traits[nid] = {k: float(v) for k, v in vars(tt).items()}
+        first = {
+            hid: [
+                {"hologram_id": o.hologram_id, "cost": o.cost, "occluded": o.occluded, "in_fov": o.in_fov, "visible_fraction": o.visible_fraction}
+                for o in f.objects
+            ]
+            for hid, f in rec.first_vpt.items()
+        }
+        by = {e["hologram_id"]: e["agent_id"] for e in rec.log if e["kind"] == "collected"}
+        return Trial(group, index, seed, t, reason, rec.log, traces, first, traits, by, rec.conflicts, rec.foreign_moves, steps)
+    finally:
+        ls.close()
+
+
+@dataclass(frozen=True)
+class GroupStats:
+    n: int
+    times_s: list[float]
+    mean_s: float
+    median_s: float
+    std_s: float
+
+    @classmethod
+    def of(cls, times: list[float]) -> GroupStats:
+        a = np.asarray(times, dtype=np.float64)
+        return cls(
+            len(a),
+            [round(float(x), 3) for x in a],
+            float(a.mean()) if len(a) else math.nan,
+            float(np.median(a)) if len(a) else math.nan,
+            float(a.std(ddof=1)) if len(a) > 1 else math.nan,
+        )
+
+
+def welch(a: list[float], b: list[float]) -> tuple[float, float, float]:
+    """Two-sided Welch t-test (scipy) -> (t, df, p); df by Welch-Satterthwaite."""
+    from scipy import stats
+
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if len(x) < 2 or len(y) < 2:
+        return (math.nan, math.nan, math.nan)
+    res = stats.ttest_ind(x, y, equal_var=False)
+    vx, vy = x.var(ddof=1) / len(x), y.var(ddof=1) / len(y)
+    df = (vx + vy) ** 2 / (vx**2 / (len(x) - 1) + vy**2 / (len(y) - 1)) if vx + vy > 0 else math.nan
+    return (float(res.statistic), float(df), float(res.pvalue))
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    trials: int = 10
+    seed: int = 0
+    scenario: str = "paper-1h1r"
+    time_limit_s: float = 900.0
+    rates: Rates = STUDY_RATES
+
+
+def progress_bar(done: int, total: int, label: str, width: int = 30) -> str:
+    k = int(round(width * done / max(total, 1)))
+    return f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total} {label}"
+
+
+def run_study(
+    cfg: StudyConfig,
+    out: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run both groups; write ``results.json``, ``events.jsonl`` and the
+    figures under ``out`` when given; return the results."""
+    sc_robot = load_scenario(cfg.scenario)
+    if not sc_robot.robots:
+        from sarw_edge.errors import ConfigError
+
+        raise ConfigError(f"scenario {cfg.scenario!r}: the Human+Robot group needs a robot", field="scenario")
+    sc_human = sc_robot.without_robots()
+    total = 2 * cfg.trials
+    trials: list[Trial] = []
+    log_file = None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        log_file = (out / "events.jsonl").open("w")
+    try:
+        for i in range(cfg.trials):
+            for group, sc in (("human", sc_human), ("human_robot", sc_robot)):
+                if progress:
+                    progress(progress_bar(len(trials), total, f"{group} trial {i + 1}"))
+                tr = run_game(sc, cfg.scenario, seed_of(cfg.seed, group, i), cfg.rates, cfg.time_limit_s, group, i)
+                trials.append(tr)
+                if log_file is not None:
+                    for e in tr.events:
+                        log_file.write(json.dumps({"group": group, "trial": i, "seed": tr.seed, **e}, sort_keys=True) + "\n")
+        if progress:
+            progress(progress_bar(total, total, "done") + "\n")
+    finally:
+        if log_file is not None:
+            log_file.close()
+    groups = {g: GroupStats.of([t.time_s for t in trials if t.group == g]) for g in GROUPS}
+    t, df, p = welch(groups["human"].times_s, groups["human_robot"].times_s)
+    results: dict[str, Any] = {
+        "groups": {g: vars(s) for g, s in groups.items()},
+        "welch_t": t,
+        "welch_df": df,
+        "p_value": p,
+        "seed": cfg.seed,
+        "version": __version__,
+        "scenario": cfg.scenario,
+        "trials_per_group": cfg.trials,
+        "incomplete": [f"{t.group}/{t.index}: {t.reason}" for t in trials if t.reason != "complete"],
+        "claim_conflicts": sum(t.conflicts for t in trials),
+        "moves_by_non_holders": sum(t.foreign_moves for t in trials),
+        "collected_by_robot": {
+            str(t.index): sorted(h for h, a in t.collected_by.items() if a.startswith("r")) for t in trials if t.group == "human_robot"
+        },
+        "paper": {"human": {"mean_s": 202, "median_s": 206}, "human_robot": {"mean_s": 135, "median_s": 134}, "n": 10},
+        "rates_hz": vars(cfg.rates),
+    }
+    if out is not None:
+        (out / "results.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+        (out / "trials.json").write_text(
+            json.dumps([{k: v for k, v in vars(t).items() if k != "events"} for t in trials], sort_keys=True) + "\n"
+        )
+        from sarw_edge.sim.figures import write_figures
+
+        write_figures(out, sc_robot, trials, results)
+    return results
+
+
+def table(results: dict[str, Any]) -> str:
+    """The study's table, as text."""
+    lines = [f"{'group':<12} {'n':>3} {'mean s':>8} {'median s':>9} {'std s':>7}   paper mean / median"]
+    paper = results["paper"]
+    for g in GROUPS:
+        s = results["groups"][g]
+        pm = paper[g]
+        lines.append(f"{g:<12} {s['n']:>3} {s['mean_s']:>8.1f} {s['median_s']:>9.1f} {s['std_s']:>7.1f}   {pm['mean_s']} / {pm['median_s']}")
+    lines.append(f"Welch t = {results['welch_t']:.2f}, df = {results['welch_df']:.1f}, two-sided p = {results['p_value']:.3g}")
+    if results["incomplete"]:
+        lines.append(f"incomplete trials: {', '.join(results['incomplete'])}")
+    return "\n".join(lines)
+
+
+def stderr(text: str) -> None:
+    sys.stderr.write(text)
+    sys.stderr.flush()
