@@ -25,6 +25,9 @@ What flows (see :mod:`sarw_edge.gateway.mapping` for the device file):
 from __future__ import annotations
 
 import json
+import sys
+import threading
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sarw_edge.bus.base import Handle
-from sarw_edge.errors import GatewayError, KeyExprError, SarwError
+from sarw_edge.errors import ConfigError, GatewayError, KeyExprError, SarwError
 from sarw_edge.gateway import holds as hd
 from sarw_edge.gateway import rosmsg
 from sarw_edge.gateway.hub import (
@@ -103,6 +106,26 @@ class GatewayParams:
     #: stamp frames with the message's stamp (else the gateway's clock)
     use_message_stamps: bool = False
     tick_hz: float = 20.0
+    #: client publications waiting for the node thread (zenoh) before the oldest drop
+    event_limit: int = 5000
+    #: the process's GIL switch interval while the server runs (0: leave Python's 5 ms)
+    gil_switch_interval_s: float = 0.0005
+    #: also publish ``human.head_map`` (the head in ``map`` with the newest
+    #: Alignment); off when the alignment node does it
+    publish_head_map: bool = False
+
+    def __post_init__(self) -> None:
+        # checked when the device file is loaded (``sarw-edge check``), not at start
+        Mapping.build(self.headsets, self.routes)
+        if bool(self.tls_cert) != bool(self.tls_key):
+            raise ConfigError("params.tls_cert/tls_key: expected both or neither", field="params.tls_key")
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"params.port: expected 0..65535, got {self.port}", field="params.port")
+        for name in ("queue_limit", "max_message_bytes"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"params.{name}: expected >= 1, got {getattr(self, name)}", field=f"params.{name}")
+        if self.release_after_s <= 0 or self.tick_hz <= 0:
+            raise ConfigError("params.release_after_s, tick_hz: expected > 0", field="params.release_after_s")
 
 
 class Gateway(Node[GatewayParams]):
@@ -127,6 +150,11 @@ class Gateway(Node[GatewayParams]):
         self._tokens: dict[int, tuple[str, Handle]] = {}
         self._client_human: dict[int, str] = {}
         self._claim_calls: dict[tuple[int, str], list[int]] = {}
+        self._ev_lock = threading.Lock()
+        self._ev_pubs: deque[ClientPublished] = deque(maxlen=p.event_limit)
+        self._ev_other: list[Event] = []
+        self._ev_posted = False
+        self._ev_dropped = 0
         self.server: WebSocketServer | None = None
         self.runner: WebSocketServer | InlineRunner
         if p.serve and not self.ctx.simulated:
@@ -143,6 +171,11 @@ class Gateway(Node[GatewayParams]):
             )
             self.server = WebSocketServer(self.hub, cfg, self.clock.now, self._post_events)
             self.runner = self.server
+            if p.gil_switch_interval_s > 0:
+                # three threads share the GIL here (zenoh callbacks, the node,
+                # the asyncio loop): the default 5 ms switch interval shows up
+                # as 5 ms tails in every hand-over
+                sys.setswitchinterval(p.gil_switch_interval_s)
         else:
             self.runner = InlineRunner(self.hub, self.clock.now, self._post_events)
         self.subscribe(self.pattern("hologram.state"), HologramStates, self.on_states)
@@ -174,13 +207,44 @@ class Gateway(Node[GatewayParams]):
         c.update({f"holds_{k}": float(v) for k, v in self.holds.counters.items()})
         c["clients"] = float(len(self.hub.clients))
         c["dropped"] = float(self.hub.dropped())
+        c["events_dropped"] = float(self._ev_dropped)
         return c
 
     # ------------------------------------------------------------------ hub -> node
 
     def _post_events(self, events: list[Event]) -> None:
-        """Called on the hub's thread: hand the events to the node thread."""
-        self.bus.inbox.post(self._on_hub_events, events)
+        """Called on the hub's thread: hand the events to the node thread.
+
+        Publications (pass-through, head poses, meshes) wait in a bounded
+        queue, the oldest dropped and counted, so a burst the node thread
+        cannot carry to zenoh never grows memory or latency; the rest (hologram
+        moves, subscriptions, services, disconnects) are never dropped. One
+        inbox thunk serves everything queued meanwhile."""
+        with self._ev_lock:
+            for ev in events:
+                if isinstance(ev, ClientPublished) and not self._is_move(ev.topic):
+                    if len(self._ev_pubs) == self._ev_pubs.maxlen:
+                        self._ev_dropped += 1
+                    self._ev_pubs.append(ev)
+                else:
+                    self._ev_other.append(ev)
+            if self._ev_posted:
+                return
+            self._ev_posted = True
+        self.bus.inbox.post(self._drain_events)
+
+    def _is_move(self, topic: str) -> bool:
+        b = self.mapping.resolve(topic)
+        return b is not None and b.route.role in (Role.HOLOGRAMS, Role.RELEASE)
+
+    def _drain_events(self) -> None:
+        with self._ev_lock:
+            other, self._ev_other = self._ev_other, []
+            pubs = list(self._ev_pubs)
+            self._ev_pubs.clear()
+            self._ev_posted = False
+        self._on_hub_events(other)
+        self._on_hub_events(list(pubs))
 
     def _on_hub_events(self, events: list[Event]) -> None:
         now = self.clock.now()
@@ -224,14 +288,21 @@ class Gateway(Node[GatewayParams]):
         if r.role is Role.HEAD:
             sp = rosmsg.stamped_pose_from_msg(typ if typ in rosmsg.POSE_TYPES else r.type, ev.msg, r.axes)
             self.count("head_poses")
+            stamp = self._stamp(sp.stamp, now)
             self.publish(
                 self.key("human.head", human_id=r.human_id),
-                HeadPose(
-                    self.header(r.world_frame, self._stamp(sp.stamp, now), stream=f"head/{r.human_id}"),
-                    r.human_id,
-                    sp.pose,
-                ),
+                HeadPose(self.header(r.world_frame, stamp, stream=f"head/{r.human_id}"), r.human_id, sp.pose),
             )
+            if self.params.publish_head_map:
+                T_map_head = self._T_map_holo(r.human_id) @ matrix_from_pose_msg(sp.pose)
+                self.publish(
+                    self.key("human.head_map", human_id=r.human_id),
+                    HeadPose(
+                        self.header("map", stamp, stream=f"head_map/{r.human_id}"),
+                        r.human_id,
+                        pose_msg_from_matrix(T_map_head),
+                    ),
+                )
         elif r.role is Role.HOLOGRAMS:
             for holo_id, pose_holo in self._hologram_poses(r, b, typ, ev.msg):
                 T_map_obj = self._T_map_holo(r.human_id) @ matrix_from_pose_msg(pose_holo)

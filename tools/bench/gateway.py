@@ -1,0 +1,328 @@
+"""Benchmark of the HoloLens gateway, with plain websockets clients as load.
+
+    .venv/bin/python tools/bench/gateway.py [--seconds 4]
+
+Starts a zenoh router in this process and node processes
+(``python -m sarw_edge node ...``): two gateways and a coordinator. Prints
+one JSON object per line:
+
+* ``gateway_pose_p99_ms``: a PoseStamped (200 Hz) from a client of gateway A
+  through zenoh and gateway B to a client of B, one way (clients in this
+  process, one clock). Baseline: the reference rosbridge server's p99 of
+  1.6 ms through one server (notes/rosbridge-and-ros-sharp.md, not re-measured
+  here: no ROS on this machine).
+* ``gateway_msgs_per_s``: PoseStamped messages delivered per second, in
+  aggregate, with 8 publishing clients (a separate process) and 8 subscribing
+  clients, pairwise on 8 topics, through one gateway (which also carries each
+  message over zenoh). Baseline: the reference server's 2,800 msgs/s with
+  16 clients (same note); target 10,000.
+* ``e2e_move_p99_ms``: a hologram moved by a robot (a zenoh session in this
+  process, holding it through the coordinator) at 100 Hz until a headset
+  client of gateway A sees the new state. DESIGN.md budget: 2 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+
+from websockets.asyncio.client import ClientConnection, connect  # noqa: E402
+
+from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus  # noqa: E402
+from sarw_edge.protocol import keys  # noqa: E402
+from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose  # noqa: E402
+
+WS = "bench"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_port(port: int, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise SystemExit(f"port {port} did not open")
+
+
+def spawn_node(kind: str, node_id: str, zport: int, params: dict[str, Any]) -> subprocess.Popen[bytes]:
+    cmd = [
+        sys.executable,
+        "-m",
+        "sarw_edge",
+        "node",
+        kind,
+        "--id",
+        node_id,
+        "--workspace",
+        WS,
+        "--params",
+        json.dumps(params),
+        "--mode",
+        "client",
+        "--connect",
+        f"tcp/127.0.0.1:{zport}",
+        "--no-multicast-scouting",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def pose_stamped(t: float, seq: int) -> dict[str, Any]:
+    secs = int(t)
+    return {
+        "header": {"seq": seq, "stamp": {"secs": secs, "nsecs": int((t - secs) * 1e9)}, "frame_id": "Unity"},
+        "pose": {
+            "position": {"x": 1.25, "y": -0.5, "z": 1.6},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.38268343, "w": 0.92387953},
+        },
+    }
+
+
+def stamp_of(msg: dict[str, Any]) -> float:
+    s = msg["header"]["stamp"]
+    return float(s["secs"]) + float(s["nsecs"]) * 1e-9
+
+
+async def ws(port: int) -> ClientConnection:
+    return await connect(f"ws://127.0.0.1:{port}", compression=None, max_queue=None)
+
+
+# --------------------------------------------------------------------------- pose latency
+
+
+async def pose_latency(port_a: int, port_b: int, seconds: float) -> list[float]:
+    pub, sub = await ws(port_a), await ws(port_b)
+    await sub.send(json.dumps({"op": "subscribe", "topic": "/bench/pose", "type": "geometry_msgs/PoseStamped"}))
+    await pub.send(json.dumps({"op": "advertise", "topic": "/bench/pose", "type": "geometry_msgs/PoseStamped"}))
+    await asyncio.sleep(0.5)
+    lat: list[float] = []
+
+    async def reader() -> None:
+        async for m in sub:
+            lat.append(time.time() - stamp_of(json.loads(m)["msg"]))
+
+    task = asyncio.create_task(reader())
+    n = int(seconds * 200)
+    t0 = time.perf_counter()
+    for i in range(n):
+        await pub.send(json.dumps({"op": "publish", "topic": "/bench/pose", "msg": pose_stamped(time.time(), i)}))
+        await asyncio.sleep(max(0.0, t0 + (i + 1) / 200 - time.perf_counter()))
+    await asyncio.sleep(0.5)
+    task.cancel()
+    await pub.close()
+    await sub.close()
+    return lat[int(0.1 * len(lat)) :]  # drop the warm-up tenth
+
+
+# --------------------------------------------------------------------------- throughput
+
+
+async def publishers(port: int, rate: float, seconds: float) -> None:
+    """8 clients, client i publishing on /load/i at ``rate`` each."""
+    conns = [await ws(port) for _ in range(8)]
+    for i, c in enumerate(conns):
+        await c.send(json.dumps({"op": "advertise", "topic": f"/load/{i}", "type": "geometry_msgs/PoseStamped"}))
+    await asyncio.sleep(1.0)
+    texts = [
+        json.dumps({"op": "publish", "topic": f"/load/{i}", "msg": pose_stamped(1.0, 0)}) for i in range(len(conns))
+    ]
+    t0 = time.perf_counter()
+    k = 0
+    batch = 10
+    while time.perf_counter() - t0 < seconds:
+        for c, text in zip(conns, texts, strict=True):
+            for _ in range(batch):
+                await c.send(text)
+        k += batch
+        await asyncio.sleep(max(0.0, t0 + k / rate - time.perf_counter()))
+    for c in conns:
+        await c.close()
+
+
+async def subscribers(port: int, seconds: float, pub_cmd: list[str]) -> tuple[float, int]:
+    conns = [await ws(port) for _ in range(8)]
+    for i, c in enumerate(conns):
+        await c.send(json.dumps({"op": "subscribe", "topic": f"/load/{i}", "type": "geometry_msgs/PoseStamped"}))
+    counts = [0] * 8
+    stamps: list[float] = []
+
+    async def reader(i: int, c: ClientConnection) -> None:
+        async for _ in c:
+            counts[i] += 1
+
+    tasks = [asyncio.create_task(reader(i, c)) for i, c in enumerate(conns)]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(pub_cmd, cwd=REPO, env=env)
+    try:
+        # measure over the middle of the run: from 1.5 s after the publishers start
+        await asyncio.sleep(2.5)
+        c0, t0 = sum(counts), time.perf_counter()
+        await asyncio.sleep(seconds - 1.0)
+        c1, t1 = sum(counts), time.perf_counter()
+        stamps.append(t1 - t0)
+    finally:
+        await asyncio.get_running_loop().run_in_executor(None, proc.wait)
+    for t in tasks:
+        t.cancel()
+    for c in conns:
+        await c.close()
+    return (c1 - c0) / (t1 - t0), c1
+
+
+# --------------------------------------------------------------------------- e2e move
+
+
+async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
+    bus = open_bus(WS, ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{zport}",), multicast_scouting=False))
+    try:
+        token = keys.key(WS, "live", device_id="bench", node_id="robot1", incarnation="b1")
+        bus.declare_token(token)
+        await asyncio.sleep(0.3)
+        claim = OwnershipClaim(Header(), "h1", "robot1", AgentKind.ROBOT, token)
+        for _ in range(100):
+            if any(
+                isinstance(f, OwnershipGrant)
+                for _, f in bus.query(keys.key(WS, "coord.claim", hologram_id="h1"), claim)
+            ):
+                break
+            await asyncio.sleep(0.05)
+        else:
+            raise SystemExit("robot claim not granted")
+        client = await ws(port_a)
+        await client.send(json.dumps({"op": "subscribe", "topic": "/alice/hologram/h1"}))
+        await asyncio.sleep(0.5)
+        sent: dict[float, float] = {}
+        lat: list[float] = []
+
+        async def reader() -> None:
+            async for m in client:
+                x = round(json.loads(m)["msg"]["pose"]["position"]["x"], 6)
+                t = sent.pop(x, None)
+                if t is not None:
+                    lat.append(time.perf_counter() - t)
+
+        task = asyncio.create_task(reader())
+        key = keys.key(WS, "hologram.move", hologram_id="h1")
+        n = int(seconds * 100)
+        t0 = time.perf_counter()
+        for i in range(n):
+            x = round(1.0 + i * 1e-3, 6)
+            sent[x] = time.perf_counter()
+            bus.publish(key, HologramMove(Header(), "h1", "robot1", Pose((x, 0.5, 0.8))))
+            await asyncio.sleep(max(0.0, t0 + (i + 1) / 100 - time.perf_counter()))
+        await asyncio.sleep(0.5)
+        task.cancel()
+        await client.close()
+        return lat[int(0.1 * len(lat)) :]
+    finally:
+        bus.close()
+
+
+# --------------------------------------------------------------------------- main
+
+
+def line(name: str, value: float, unit: str, **extra: Any) -> None:
+    print(json.dumps({"name": name, "value": round(value, 4), "unit": unit, **extra}), flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else "")
+    ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--rate", type=float, default=2000.0, help="messages/s per publishing client")
+    ap.add_argument("--role", default="main", choices=["main", "pub"])
+    ap.add_argument("--port", type=int, default=0)
+    args = ap.parse_args()
+    if args.role == "pub":
+        asyncio.run(publishers(args.port, args.rate, args.seconds))
+        return
+
+    zport = free_port()
+    port_a, port_b = free_port(), free_port()
+    router = open_bus(WS, ZenohSettings(mode="router", listen=(f"tcp/127.0.0.1:{zport}",), multicast_scouting=False))
+    procs: list[subprocess.Popen[bytes]] = []
+    try:
+        headsets = [{"human_id": "alice"}]
+        procs.append(
+            spawn_node(
+                "coordinator", "coord", zport, {"holograms": [{"id": "h1", "model": "tomato"}], "keepalive_hz": 1}
+            )
+        )
+        procs.append(spawn_node("gateway", "gwa", zport, {"port": port_a, "headsets": headsets, "queue_limit": 20000}))
+        procs.append(spawn_node("gateway", "gwb", zport, {"port": port_b, "headsets": headsets}))
+        wait_port(port_a)
+        wait_port(port_b)
+        time.sleep(1.0)
+
+        lat = np.array(asyncio.run(pose_latency(port_a, port_b, args.seconds))) * 1e3
+        p99 = float(np.percentile(lat, 99))
+        line(
+            "gateway_pose_p99_ms",
+            p99,
+            "ms",
+            baseline=1.6,
+            ratio=round(1.6 / p99, 3),
+            p50_ms=round(float(np.median(lat)), 4),
+            n=len(lat),
+            baseline_source="reference rosbridge 0.11.17 one server, notes",
+        )
+
+        mv = np.array(asyncio.run(e2e_move(port_a, zport, args.seconds))) * 1e3
+        p99 = float(np.percentile(mv, 99))
+        line("e2e_move_p99_ms", p99, "ms", budget=2.0, p50_ms=round(float(np.median(mv)), 4), n=len(mv))
+
+        pub_cmd = [
+            sys.executable,
+            __file__,
+            "--role",
+            "pub",
+            "--port",
+            str(port_a),
+            "--rate",
+            str(args.rate),
+            "--seconds",
+            str(args.seconds + 2),
+        ]
+        rate, _total = asyncio.run(subscribers(port_a, args.seconds + 1.0, pub_cmd))
+        line(
+            "gateway_msgs_per_s",
+            rate,
+            "msgs/s",
+            baseline=2800.0,
+            ratio=round(rate / 2800.0, 3),
+            target=10000,
+            offered=8 * args.rate,
+            baseline_source="reference rosbridge 0.11.17, 16 clients, notes",
+        )
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        router.close()
+
+
+if __name__ == "__main__":
+    main()
