@@ -12,7 +12,8 @@ them:
 * a node with ``stop_device_on_exit: true`` that exits with code 0 (it set
   ``finished``: its work is done, e.g. a simulated game ended) stops the whole
   device, which then exits 0;
-* when every node has ended and none will restart, the device stops;
+* when every node has ended and none will restart, the device stops (a
+  device without nodes is a plain router and runs until stopped);
 * SIGINT, SIGTERM or ``--for`` stop it: SIGTERM to every node, SIGKILL after
   ``grace_s``, the session closed, exit 0.
 
@@ -36,6 +37,7 @@ from dataclasses import dataclass, field
 from types import FrameType
 from typing import IO, Any
 
+from sarw_edge.errors import BusError
 from sarw_edge.runtime.device import DeviceFile, NodeSpec
 
 STABLE_S = 10.0
@@ -202,8 +204,15 @@ class Supervisor:
         def on_signal(signum: int, _frame: FrameType | None) -> None:
             self.stop(signal.Signals(signum).name)
 
+        try:
+            bus = open_bus(self.device.workspace, self.settings)
+        except BusError as err:
+            where = ", ".join(self.settings.listen or ())
+            raise BusError(
+                f"device {self.device.device}: cannot open its {self.settings.mode} session on {where} "
+                f"(is another device running there?): {err}"
+            ) from None
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        bus = open_bus(self.device.workspace, self.settings)
         code = 0
         try:
             log.info(
@@ -229,7 +238,8 @@ class Supervisor:
                         break
                     if child.proc is None and child.next_start is not None and now >= child.next_start:
                         self._start(child)
-                if not self._stop.is_set() and all(c.proc is None and c.next_start is None for c in self.children):
+                ended = all(c.proc is None and c.next_start is None for c in self.children)
+                if self.children and ended and not self._stop.is_set():
                     failed = [c.spec.id for c in self.children if c.last_code not in (0, None)]
                     code = 1 if failed else 0
                     self.stop("every node has ended" + (f" ({', '.join(failed)} failed)" if failed else ""))

@@ -130,3 +130,13 @@ def test_up_with_a_bad_file_is_a_config_error(tmp_path: Path) -> None:
     r = sarw_edge("up", str(p), timeout=60)
     assert r.returncode == 2
     assert f"error: {p}:4: nodes[0].params.rate_hz" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_up_on_a_busy_port_says_so(tmp_path: Path) -> None:
+    from tests.support.procs import zenoh_router
+
+    port = free_port()
+    with zenoh_router(port, WS):
+        r = sarw_edge("up", str(device_file(tmp_path, port, "  []\n")), "--for", "1", timeout=60)
+    assert r.returncode == 1
+    assert "is another device running there?" in r.stderr and "Traceback" not in r.stderr
