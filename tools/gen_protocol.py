@@ -1,4 +1,5 @@
-"""Regenerate protocols/schema.json and the golden vectors in protocols/vectors/.
+"""Regenerate protocols/schema.json, the golden vectors in protocols/vectors/ and the
+tables at the end of protocols/SPEC.md.
 
 Run after adding or changing a frame: ``.venv/bin/python tools/gen_protocol.py``.
 ``--check`` writes nothing and exits 1 when a file is stale or missing. The
@@ -12,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from sarw_edge.protocol.schema import generated_files
+from sarw_edge.protocol.schema import generated_files, splice_spec
 
 ROOT = Path(__file__).resolve().parent.parent / "protocols"
 
@@ -22,6 +23,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="only report stale files (exit 1 if any)")
     args = ap.parse_args(argv)
     files = generated_files()
+    spec = ROOT / "SPEC.md"
+    files["SPEC.md"] = splice_spec(spec.read_text()).encode()  # its tables section is generated
     stale = [p for p, data in files.items() if not (ROOT / p).is_file() or (ROOT / p).read_bytes() != data]
     extra = [
         str(p.relative_to(ROOT))

@@ -170,6 +170,87 @@ def render() -> str:
     return json.dumps(build(), indent=2, sort_keys=True) + "\n"
 
 
+SPEC_BEGIN = "<!-- generated:tables:begin (tools/gen_protocol.py) -->"
+SPEC_END = "<!-- generated:tables:end -->"
+
+
+def type_text(tp: Any) -> str:
+    """A schema type in the compact notation of the SPEC's tables."""
+    if isinstance(tp, str):
+        return tp
+    ((kind, arg),) = tp.items()
+    if kind == "vec3":
+        return "vec3"
+    if kind == "quat_xyzw":
+        return "quat_xyzw"
+    if kind == "floats":
+        return f"float[{arg}]"
+    if kind == "array":
+        shapes = " or ".join("(" + ", ".join("n" if d is None else str(d) for d in sh) + ")" for sh in arg["shapes"])
+        bound = f", {arg['limit']}" if arg["limit"] else ""
+        return f"array {'/'.join(arg['dtypes'])} {shapes}{bound}"
+    if kind == "list":
+        return f"list[{type_text(arg)}]"
+    if kind == "map":
+        return f"map[str, {type_text(arg)}]"
+    if kind == "optional":
+        return f"{type_text(arg)} or null"
+    return str(arg)  # struct and enum names
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def spec_tables() -> str:
+    """The generated part of ``protocols/SPEC.md``: streams, frames, structs, enums."""
+    sch = build()
+    out = ["### Streams (`keys.STREAMS`)", "", "| stream | key | frames |", "| --- | --- | --- |"]
+    for name, st in sch["streams"].items():
+        frames = ", ".join(f"`{f}`" for f in st["schemas"]) or "liveliness token (no payload)"
+        out.append(f"| `{name}` | `{st['key']}` | {frames} |")
+    out += ["", "### Frames (`frames.REGISTRY`)", ""]
+    out += ["Every frame map also holds `header` (above). Fields marked * are required; others show their default.", ""]
+    for name, fr in sch["frames"].items():
+        version = ".".join(map(str, fr["version"]))
+        out.append(f"#### `{name}` v{version} ({fr['class']})")
+        out.append("")
+        if fr["doc"]:
+            out += [fr["doc"], ""]
+        streams = ", ".join(f"`{s}`" for s in fr["streams"]) or "none (request payload or reply only)"
+        out += [f"Streams: {streams}.", ""]
+        out += _field_table(fr["fields"])
+    out += ["### Structs", ""]
+    for name, body in sch["structs"].items():
+        out.append(f"#### {name}")
+        out.append("")
+        if body["doc"]:
+            out += [body["doc"], ""]
+        out += _field_table(body["fields"])
+    out += ["### Enums", "", "| enum | wire kind | values |", "| --- | --- | --- |"]
+    for name, en in sch["enums"].items():
+        values = ", ".join(f"`{json.dumps(v)}` ({k})" for k, v in en["values"].items())
+        out.append(f"| {name} | {en['kind']} | {values} |")
+    return "\n".join(out) + "\n"
+
+
+def _field_table(fields: list[dict[str, Any]]) -> list[str]:
+    rows = ["| field | type | default |", "| --- | --- | --- |"]
+    for f in fields:
+        default = "*" if f["required"] else _cell(json.dumps(f["default"], sort_keys=True, separators=(",", ":")))
+        rows.append(f"| `{f['name']}` | {_cell(type_text(f['type']))} | {default} |")
+    return [*rows, ""]
+
+
+def splice_spec(text: str) -> str:
+    """``text`` (SPEC.md) with its generated section replaced by :func:`spec_tables`."""
+    head, sep, rest = text.partition(SPEC_BEGIN)
+    _old, sep2, tail = rest.partition(SPEC_END)
+    if not sep or not sep2:
+        raise ValueError(f"SPEC.md lacks the markers {SPEC_BEGIN!r} ... {SPEC_END!r}")
+    return f"{head}{SPEC_BEGIN}\n\n{spec_tables()}\n{SPEC_END}{tail}"
+
+
 def generated_files() -> dict[str, bytes]:
     """Every generated file under ``protocols/`` (path relative to it -> content):
     ``schema.json`` and, for every example frame, ``vectors/<schema>.msgpack`` and

@@ -10,13 +10,13 @@ import pytest
 
 from sarw_edge.protocol import REGISTRY, decode, encode, from_json, to_json, to_plain
 from sarw_edge.protocol.examples import example_key, examples
-from sarw_edge.protocol.schema import generated_files, render
+from sarw_edge.protocol.schema import generated_files, render, splice_spec
 from sarw_edge.protocol.wire import check_key
 from tests.protocol.reference import load_schema, normalise, ref_decode, ref_plain
 
 PROTOCOLS = Path(__file__).resolve().parents[2] / "protocols"
 VECTORS = PROTOCOLS / "vectors"
-REGEN = "run `.venv/bin/python tools/gen_protocol.py` to regenerate protocols/ (schema.json and vectors/)"
+REGEN = "run `.venv/bin/python tools/gen_protocol.py` to regenerate protocols/ (schema.json, vectors/, SPEC.md tables)"
 EXAMPLES = examples()
 
 
@@ -45,6 +45,11 @@ def test_committed_schema_is_generated_from_the_registry() -> None:
     path = PROTOCOLS / "schema.json"
     assert path.is_file(), f"protocols/schema.json is missing: {REGEN}"
     assert path.read_text() == render(), f"protocols/schema.json is stale: {REGEN}"
+
+
+def test_spec_tables_are_generated() -> None:
+    text = (PROTOCOLS / "SPEC.md").read_text()
+    assert splice_spec(text) == text, f"the tables of protocols/SPEC.md are stale: {REGEN}"
 
 
 def test_committed_vectors_are_generated() -> None:
