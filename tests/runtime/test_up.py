@@ -13,6 +13,7 @@ from sarw_edge.runtime.inspect import gather
 from tests.support.procs import (
     children_of,
     free_port,
+    listening,
     open_test_bus,
     process_log,
     sarw_edge,
@@ -140,3 +141,36 @@ def test_up_on_a_busy_port_says_so(tmp_path: Path) -> None:
         r = sarw_edge("up", str(device_file(tmp_path, port, "  []\n")), "--for", "1", timeout=60)
     assert r.returncode == 1
     assert "is another device running there?" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_two_devices_see_each_other_through_their_routers(tmp_path: Path) -> None:
+    pa, pb = free_port(), free_port()
+    a = tmp_path / "a.yaml"
+    a.write_text(
+        f"workspace: {WS}\ndevice: hub\nzenoh: {{listen: [tcp/127.0.0.1:{pa}]}}\n"
+        "nodes:\n  - {id: ping, kind: echo, params: {rate_hz: 10}, health_hz: 5}\n"
+    )
+    b = tmp_path / "b.yaml"
+    b.write_text(
+        f"workspace: {WS}\ndevice: robot\nzenoh: {{listen: [tcp/127.0.0.1:{pb}], connect: [tcp/127.0.0.1:{pa}]}}\n"
+        "nodes:\n  - {id: pong, kind: echo, params: {rate_hz: 10, listen: ping}, health_hz: 5}\n"
+    )
+    ua = spawn([sys.executable, "-m", "sarw_edge", "up", str(a)], "up-a")
+    ub = spawn([sys.executable, "-m", "sarw_edge", "up", str(b)], "up-b")
+    try:
+        assert wait_for(lambda: listening(pb) and listening(pa), 30), process_log(ua) + process_log(ub)
+        with open_test_bus(pb, WS) as bus:
+            seen: dict[str, float] = {}
+
+            def both() -> bool:
+                for n in gather(bus, WS, 0.5):
+                    if n.health is not None:
+                        seen[f"{n.device}/{n.node}"] = n.health.counters.get("received", 0.0)
+                return seen.get("hub/ping", 0) > 0 and seen.get("robot/pong", 0) > 0
+
+            assert wait_for(both, 40), process_log(ua) + process_log(ub)
+        assert stop_process(ub, signal.SIGTERM, timeout=20) == 0
+        assert stop_process(ua, signal.SIGTERM, timeout=20) == 0
+    finally:
+        stop_process(ua, signal.SIGKILL)
+        stop_process(ub, signal.SIGKILL)
