@@ -295,9 +295,18 @@ class VptWorker(Node[VptWorkerParams]):
 
     def on_mesh(self, key: str, frame: SpatialMesh) -> None:
         parts = self.meshes.setdefault(frame.human_id, {})
-        parts[frame.mesh_id] = _MeshPart(
+        part = _MeshPart(
             frame.header.frame_id or "map", np.asarray(frame.vertices), np.asarray(frame.faces, dtype=np.int64)
         )
+        old = parts.get(frame.mesh_id)
+        if (
+            old is not None
+            and old.frame_id == part.frame_id
+            and np.array_equal(old.vertices, part.vertices)
+            and np.array_equal(old.faces, part.faces)
+        ):
+            return  # a headset resending an unchanged mesh rebuilds nothing
+        parts[frame.mesh_id] = part
         self._mesh_changed(frame.human_id)
 
     def _mesh_changed(self, human_id: str) -> None:
