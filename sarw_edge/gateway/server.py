@@ -61,6 +61,8 @@ class ServerConfig:
     #: permessage-deflate (costs CPU per message; off by default)
     compression: bool = False
     tick_s: float = 0.005
+    #: how long a closing handshake may take before the TCP link is dropped
+    close_timeout_s: float = 2.0
 
 
 def token_ok(path: str, authorization: str | None, tokens: tuple[str, ...]) -> bool:
@@ -201,6 +203,7 @@ class WebSocketServer:
             compression="deflate" if cfg.compression else None,
             ping_interval=cfg.ping_interval_s or None,
             ping_timeout=cfg.ping_timeout_s or None,
+            close_timeout=cfg.close_timeout_s,
             max_size=cfg.max_message_bytes,
             max_queue=64,
             server_header="sarw-edge-gateway",

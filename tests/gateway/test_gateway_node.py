@@ -60,9 +60,15 @@ def runner(gw: Gateway) -> InlineRunner:
     return gw.runner
 
 
+def settle(ls: Lockstep) -> None:
+    """Deliver everything, letting the coordinator's state batching (a few
+    ms) run out."""
+    ls.run_until(ls.clock.now() + 0.02)
+
+
 def send(ls: Lockstep, gw: Gateway, c: ClientSession, **msg: Any) -> None:
     runner(gw).feed(c, json.dumps(msg))
-    ls.settle()
+    settle(ls)
 
 
 def received(c: ClientSession, topic: str | None = None) -> list[dict[str, Any]]:
@@ -92,7 +98,7 @@ def robot(ls: Lockstep) -> tuple[Any, str]:
     bus = ls.network.endpoint(WS, "robot")
     token = keys.key(WS, "live", device_id="bot", node_id="robot1", incarnation="i1")
     bus.declare_token(token)
-    ls.settle()
+    settle(ls)
     return bus, token
 
 
@@ -125,7 +131,7 @@ def test_hologram_state_reaches_each_headset_in_its_frame_and_axes(world: Any) -
         keys.key(WS, "human.alignment", human_id="alice"),
         Alignment(Header(frame_id="map"), "alice", g.pose_msg_from_matrix(T_map_holo), 0.9),
     )
-    ls.settle()
+    settle(ls)
     ca, cb = runner(gw).connect(), runner(gw).connect()
     send(ls, gw, ca, op="subscribe", topic="/alice/hologram/h1", type="geometry_msgs/PoseStamped")
     send(ls, gw, cb, op="subscribe", topic="/bob/hologram/h1")
@@ -141,7 +147,7 @@ def test_hologram_state_reaches_each_headset_in_its_frame_and_axes(world: Any) -
         keys.key(WS, "hologram.move", hologram_id="h1"),
         HologramMove(Header(), "h1", "robot1", g.pose_msg_from_matrix(T_map_obj)),
     )
-    ls.settle()
+    settle(ls)
     ma = received(ca)[-1]  # the grant (owner changed), then the move
     p, q = msg_pose(ma)
     p_exp, q_exp = g.pose_from_matrix(g.invert_transform(T_map_holo) @ T_map_obj)
@@ -180,7 +186,7 @@ def test_human_move_is_claimed_relayed_released_and_refused_while_a_robot_holds(
         OwnershipClaim(Header(), "h1", "robot1", AgentKind.ROBOT, token),
     )
     assert isinstance(ans[1], OwnershipGrant)
-    ls.settle()
+    settle(ls)
     received(other)
     received(c)
     send(ls, gw, c, op="subscribe", topic="/alice/hologram/h1")
@@ -209,7 +215,7 @@ def test_disconnect_and_release_topic_end_the_hold(world: Any) -> None:
     ]})  # fmt: skip
     assert coord.core.states()[0].owner == "alice"
     runner(gw).disconnect(c)
-    ls.settle()
+    settle(ls)
     assert coord.core.states()[0].owner == ""
 
 
@@ -266,7 +272,7 @@ def test_mesh_and_pass_through(world: Any) -> None:
         keys.key(WS, "ros", topic="chatter"),
         RosMessage(Header(source="dev/gw2"), "chatter", "std_msgs/String", '{"data":"from afar"}'),
     )
-    ls.settle()
+    settle(ls)
     assert [m["msg"]["data"] for m in received(c, "/chatter")] == ["from afar"]
 
 
@@ -276,7 +282,48 @@ def test_bad_messages_are_counted_and_the_node_goes_on(world: Any) -> None:
     send(ls, gw, c, op="publish", topic="/alice/head", msg={"pose": {"position": {"x": "far"}}})
     send(ls, gw, c, op="publish", topic="/alice/hologram/bad id", msg=pose_stamped((0, 0, 0)))
     runner(gw).feed(c, "{nope")
-    ls.settle()
+    settle(ls)
     assert gw.rejections.total >= 2
     send(ls, gw, c, op="call_service", service="/sarw/list_holograms", id="ok")
     assert received(c)[0]["result"] is True
+
+
+def test_head_map_option_and_params_checked_at_load() -> None:
+    from sarw_edge.errors import ConfigError
+    from sarw_edge.node.params import parse_params
+    from sarw_edge.nodes.gateway import GatewayParams
+
+    ls = Lockstep(WS, health=False)
+    try:
+        gw = ls.add(Gateway, "gw", {"headsets": [{"human_id": "alice"}], "publish_head_map": True})
+        bus = ls.network.endpoint(WS, "probe")
+        heads: list[HeadPose] = []
+        bus.subscribe(keys.pattern(WS, "human.head_map"), lambda k, f: heads.append(f))
+        T_map_holo = g.matrix_from_pose([1.0, 2.0, 0.0], g.quat_from_yaw(0.5))
+        bus.publish(
+            keys.key(WS, "human.alignment", human_id="alice"),
+            Alignment(Header(frame_id="map"), "alice", g.pose_msg_from_matrix(T_map_holo), 0.9),
+        )
+        settle(ls)
+        send(ls, gw, runner(gw).connect(), op="publish", topic="/alice/head", msg=pose_stamped((1.0, 0.0, 1.5)))
+        bus.inbox.drain()
+        (h,) = heads
+        assert h.header.frame_id == "map"
+        np.testing.assert_allclose(h.pose.position, g.transform_points(T_map_holo, [[1.0, 0.0, 1.5]])[0], atol=1e-6)
+    finally:
+        ls.close()
+    for bad, field in (
+        ({"headsets": [{"human_id": "a b"}]}, "human_id"),
+        (
+            {
+                "headsets": [{"human_id": "a"}],
+                "routes": [{"topic": "/{human_id}/x", "role": "head", "type": "std_msgs/String"}],
+            },
+            "type",
+        ),
+        ({"tls_cert": "c.pem"}, "tls_key"),
+        ({"headsets": [{"human_id": "a", "axes": "left"}]}, "axes"),
+    ):
+        with pytest.raises(ConfigError) as info:
+            parse_params(GatewayParams, bad)
+        assert field in str(info.value)

@@ -271,3 +271,26 @@ def test_tls(tmp_path: Any) -> None:
                 return json.loads(await asyncio.wait_for(ws.recv(), 10))
 
         assert asyncio.run(go())["msg"]["data"] == "secure"
+
+
+def test_pings_close_a_half_open_connection() -> None:
+    import base64
+    import os
+    import socket
+
+    with running_gateway({"ping_interval_s": 0.2, "ping_timeout_s": 0.3}) as node:
+        s = socket.create_connection(("127.0.0.1", node.port))
+        try:
+            key = base64.b64encode(os.urandom(16)).decode()
+            s.sendall(
+                (
+                    f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{node.port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                    f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+                ).encode()
+            )
+            assert b"101" in s.recv(4096).split(b"\r\n")[0]
+            assert wait_until(lambda: len(node.hub.clients) == 1)
+            # this peer never answers a ping (a Wi-Fi drop): the server notices
+            assert wait_until(lambda: len(node.hub.clients) == 0, timeout=15)
+        finally:
+            s.close()
