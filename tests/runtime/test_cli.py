@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -108,3 +109,29 @@ def test_inspect_prints_json_and_errors() -> None:
             assert f"error: {key}: [msgpack]" in log and "Traceback" not in log
         finally:
             stop_process(proc, signal.SIGKILL)
+
+
+def test_inspect_rate_and_raw() -> None:
+    port = free_port()
+    ws = "cli2"
+    with zenoh_router(port, ws), open_test_bus(port, ws) as bus:
+        key = keys.key(ws, "ros", topic="r")
+        msg = RosMessage(Header(1.0, "map", "d/n", 1), "r", "std_msgs/msg/Int64", '{"data": 1}')
+        for args in (["--rate", "--for", "3"], ["--raw", "--count", "3"]):
+            cmd = [sys.executable, "-m", "sarw_edge", "inspect", f"sarw/{ws}/**", *args, "-e", f"tcp/127.0.0.1:{port}"]
+            proc = spawn(cmd, "inspect")
+            try:
+
+                def sent(proc: subprocess.Popen[bytes] = proc) -> bool:
+                    bus.publish(key, msg)
+                    return proc.poll() is not None
+
+                assert wait_for(sent, 30, interval=0.05), process_log(proc)
+                assert proc.returncode == 0, process_log(proc)
+                log = process_log(proc)
+                if "--rate" in args:
+                    assert f"{key}: " in log and " Hz (" in log, log
+                else:
+                    assert f"{key} application/msgpack;sarw.ros_message.v1 " in log, log
+            finally:
+                stop_process(proc, signal.SIGKILL)
