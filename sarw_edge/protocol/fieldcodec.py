@@ -651,33 +651,31 @@ def _gen_decoders(cls: type, fields: list[_Field], make: Callable[[dict[str, Any
     return ns["build"], ns["dec"]
 
 
-def header_plain(frame: Frame) -> dict[str, Any]:
-    """The plain header map of a frame: its class's schema and version, then the
-    :class:`~sarw_edge.protocol.frames.Header` fields."""
-    h = frame.header
-    stamp = h.stamp
-    seq = h.seq
-    return {
-        "schema": frame.SCHEMA,
-        "version": list(frame.VERSION),
-        "stamp": stamp if type(stamp) is float else float(stamp),
-        "frame_id": h.frame_id,
-        "source": h.source,
-        "seq": seq if type(seq) is int else int(seq),
-    }
-
-
 def _gen_encoder(cls: type, fields: list[_Field]) -> Encoder:
-    """For a frame class the map starts with its ``header``."""
-    ns: dict[str, Any] = {"header_plain": header_plain}
+    """For a frame class the map starts with its ``header`` (schema and version
+    are the class's constants)."""
+    ns: dict[str, Any] = {}
     slots = hasattr(cls, "__slots__")
-    items = ["'header': header_plain(v)"] if issubclass(cls, Frame) else []
+    items = []
+    if issubclass(cls, Frame):
+        ns["SCHEMA"] = cls.SCHEMA
+        ns["MAJOR"], ns["MINOR"] = cls.VERSION
+        items.append(
+            "'header': {'schema': SCHEMA, 'version': [MAJOR, MINOR],"
+            " 'stamp': (s if type(s := (h := v.header).stamp) is float else float(s)),"
+            " 'frame_id': h.frame_id, 'source': h.source, 'seq': (q if type(q := h.seq) is int else int(q))}"
+        )
     for i, f in enumerate(fields):
         get = f"v.{f.name}" if slots else f"d[{f.name!r}]"
+        n = 3 if f.dec is _dec_vec3 else 4 if _INLINE.get(f.dec) is _QUAT_INLINE else 0
         if f.enc is None:
             items.append(f"{f.name!r}: {get}")
         elif f.enc is _enc_float:
             items.append(f"{f.name!r}: (x if type(x := {get}) is float else float(x))")
+        elif f.enc is _enc_floats and n:  # a tuple of Python floats is already plain
+            ns[f"e{i}"] = f.enc
+            check = " and ".join(f"type(x[{k}]) is float" for k in range(n))
+            items.append(f"{f.name!r}: (x if type(x := {get}) is tuple and len(x) == {n} and {check} else e{i}(x, m))")
         else:
             ns[f"e{i}"] = f.enc
             items.append(f"{f.name!r}: e{i}({get}, m)")
