@@ -223,8 +223,10 @@ class ZenohBus(Bus):
         pub = self._publishers.get(key)
         try:
             if pub is None and len(self._publishers) < 4096:
-                pub = self.session.declare_publisher(key)
-                self._publishers[key] = pub
+                with self._lock:  # one publisher per key, even with two publishing threads
+                    pub = self._publishers.get(key)
+                    if pub is None:
+                        pub = self._publishers[key] = self.session.declare_publisher(key)
             if pub is not None:
                 pub.put(data, encoding=encoding)
             else:
