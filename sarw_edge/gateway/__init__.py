@@ -1,0 +1,19 @@
+"""The HoloLens gateway: a rosbridge v2 server for headset apps (ROS#),
+roslibpy and roslibjs clients.
+
+Layers, from the wire inwards::
+
+    server.py    WebSocketServer: websockets' asyncio server on its own thread
+                 (auth, TLS, pings, size limit); InlineRunner: no sockets
+    wire.py      payloads <-> JSON objects (text or binary frames, CBOR),
+                 ASCII-only JSON out, fragments
+    ops.py       the rosbridge ops as typed values, parsed strictly
+    hub.py       sans-I/O core: topics, subscriptions, services, events out
+    session.py   one client: bounded outbox, subscriptions with throttling
+    mapping.py   headsets and routes (topics -> roles), from the device file
+    rosmsg.py    ROS messages <-> poses, meshes, images; Unity/ROS axes
+    holds.py     holograms a headset moves, claimed on the human's behalf
+
+The node that wires them to the workspace is :mod:`sarw_edge.nodes.gateway`
+(``kind: gateway``); ``deploy/gateway.yaml`` is a device file with it.
+"""

@@ -4,6 +4,7 @@ mapping, axes and frames, claims on a human's behalf, services. No sockets
 
 from __future__ import annotations
 
+import base64
 import json
 from typing import Any
 
@@ -20,6 +21,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     AgentKind,
     Alignment,
+    GameEvent,
     Header,
     HeadPose,
     HologramMove,
@@ -327,3 +329,33 @@ def test_head_map_option_and_params_checked_at_load() -> None:
         with pytest.raises(ConfigError) as info:
             parse_params(GatewayParams, bad)
         assert field in str(info.value)
+
+
+def test_tf_holograms_events_and_camera(world: Any) -> None:
+    ls, gw = world
+    bus = ls.network.endpoint(WS, "probe")
+    images: list[Any] = []
+    bus.subscribe(keys.pattern(WS, "human.camera"), lambda k, f: images.append(f))
+    c = runner(gw).connect()
+    send(ls, gw, c, op="subscribe", topic="/bob/holograms", type="tf2_msgs/msg/TFMessage")
+    (m,) = received(c)
+    (tf,) = m["msg"]["transforms"]
+    assert tf["child_frame_id"] == "h1" and tf["header"]["frame_id"] == "holo/bob"
+    t = tf["transform"]["translation"]
+    np.testing.assert_allclose(g.position_ros_from_unity([t["x"], t["y"], t["z"]]), H1_POS, atol=1e-6)
+    send(ls, gw, c, op="subscribe", topic="/alice/events")
+    bus.publish(keys.key(WS, "game.events"), GameEvent(Header(), "collected", "h1", "alice"))
+    settle(ls)
+    assert [x["msg"]["data"] for x in received(c, "/alice/events")] == ["collected h1 alice"]
+    jpeg = b"\xff\xd8\xff\xe0fake"
+    send(
+        ls,
+        gw,
+        c,
+        op="publish",
+        topic="/alice/camera/compressed",
+        msg={"header": {"stamp": {"sec": 3, "nanosec": 5}}, "format": "jpeg", "data": base64.b64encode(jpeg).decode()},
+    )
+    bus.inbox.drain()
+    (img,) = images
+    assert img.data == jpeg and img.format == "jpeg" and img.source_id == "alice"
