@@ -30,7 +30,7 @@ class ModelCache:
     def __len__(self) -> int:
         return len(self._models)
 
-    def get(self, model_hash: str) -> HologramModel | None:
+    def get(self, model_hash: str, /) -> HologramModel | None:
         m = self._models.get(model_hash)
         if m is not None:
             self._models.move_to_end(model_hash)

@@ -8,8 +8,9 @@ hologram id, so it is stable from frame to frame): label ``i`` (1-based) is
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +40,12 @@ class PlacedHologram:
         return out
 
 
+class ModelSource(Protocol):
+    """Models by hash: a ``dict`` or a :class:`~sarw_edge.holograms.cache.ModelCache`."""
+
+    def get(self, key: str, /) -> HologramModel | None: ...
+
+
 @dataclass(frozen=True)
 class SampleSpec:
     """How to sample models: a fixed ``count`` per model, else ``density`` per m^2."""
@@ -52,7 +59,7 @@ class SampleSpec:
 
 def place_holograms(
     states: Iterable[HologramState],
-    models: Mapping[str, HologramModel],
+    models: ModelSource,
     T_cam_map: Array,
     spec: SampleSpec = SampleSpec(),
 ) -> tuple[list[PlacedHologram], list[str]]:
