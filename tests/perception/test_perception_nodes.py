@@ -116,7 +116,7 @@ def test_node_kinds_are_found() -> None:
 
 
 def test_augment_cloud_node(world: Any) -> None:
-    ls, coord, probe, ball, other, states = world
+    ls, coord, probe, ball, other, _states = world
     node = ls.add(AugmentCloud, "aug", {"robot_id": "r1", "camera_mount": MOUNT, "sample_count": 1024})
     probe.listen(f"sarw/{WS}/robot/r1/cloud_aug")
     probe.flush()
@@ -152,7 +152,7 @@ def test_augment_cloud_node(world: Any) -> None:
 
 
 def test_augment_cloud_waits_for_a_late_model(world: Any) -> None:
-    ls, coord, probe, ball, other, states = world
+    ls, coord, probe, _ball, _other, _states = world
     late = _model(0.03, (1, 2, 3))
     node = ls.add(AugmentCloud, "aug", {"robot_id": "r1", "camera_mount": MOUNT, "sample_count": 256})
     probe.listen(f"sarw/{WS}/robot/r1/cloud_aug")
@@ -180,7 +180,7 @@ def _camera_frames(stamp: float, depth_m: float) -> tuple[CameraInfo, Image, Ima
 
 
 def test_augment_image_node(world: Any) -> None:
-    ls, coord, probe, ball, other, states = world
+    ls, _coord, probe, _ball, _other, _states = world
     node = ls.add(AugmentImage, "img", {"robot_id": "r1", "camera_mount": MOUNT})
     probe.listen(f"sarw/{WS}/robot/r1/color_aug")
     probe.listen(f"sarw/{WS}/robot/r1/labels")
