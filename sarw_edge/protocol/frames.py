@@ -375,6 +375,25 @@ class HologramRemove(Frame):
     agent_id: str
 
 
+@dataclass(frozen=True)
+class HologramPose:
+    """One hologram's pose (in ``map``) as its holder sets it: an item of
+    :class:`HologramMoves`."""
+
+    hologram_id: str
+    agent_id: str
+    pose: Pose
+
+
+@frame("hologram_moves")
+class HologramMoves(Frame):
+    """Moves of many holograms in one frame (a simulator or a gateway relaying
+    many agents); each is applied only when ``agent_id`` holds it."""
+
+    header: Header
+    moves: list[HologramPose]
+
+
 # --------------------------------------------------------------------------- ownership
 
 

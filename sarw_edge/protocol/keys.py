@@ -32,6 +32,7 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/coord/snapshot                   queryable: -> HologramStates(snapshot)
     sarw/<ws>/coord/ownership/<hologram_id>    OwnershipGrant | OwnershipRelease events
     sarw/<ws>/coord/upload/<model_hash>        queryable: ModelBlob -> Reply (store a model)
+    sarw/<ws>/holograms/move/<source_id>       HologramMoves (many moves by their holders, batched)
     sarw/<ws>/live/<device_id>/<node_id>/<incarnation>   liveliness token
     sarw/<ws>/health/<device_id>/<node_id>     NodeHealth
     sarw/<ws>/presence/<device_id>/<node_id>   NodePresence
@@ -82,6 +83,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "coord.snapshot": ("coord/snapshot", ("hologram_states",)),
     "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release")),
     "coord.upload": ("coord/upload/{model_hash}", ("model_blob", "reply")),
+    "holograms.move": ("holograms/move/{source_id}", ("hologram_moves",)),
     "live": ("live/{device_id}/{node_id}/{incarnation}", ()),
     "health": ("health/{device_id}/{node_id}", ("node_health",)),
     "presence": ("presence/{device_id}/{node_id}", ("node_presence",)),
