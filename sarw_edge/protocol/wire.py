@@ -24,8 +24,10 @@ def check_key(key: str | keys.ParsedKey, frame: Frame) -> None:
     allowed = parsed.schemas
     if allowed and frame.SCHEMA not in allowed:
         raise KeyExprError(
-            f"key stream {parsed.stream!r}: expected a frame of {list(allowed)}, got {frame.SCHEMA!r}",
+            f"field 'header.schema': expected one of {list(allowed)} (what stream {parsed.stream!r} carries), "
+            f"got {frame.SCHEMA!r}",
             field="header.schema",
+            cause="key_schema",
         )
     for name, value in parsed.ids.items():
         if isinstance(frame, HologramStates) and name == "hologram_id":
