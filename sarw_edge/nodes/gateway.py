@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sarw_edge.bus.base import Handle
-from sarw_edge.errors import ConfigError, GatewayError, KeyExprError, SarwError
+from sarw_edge.errors import ConfigError, GatewayError, KeyExprError, ProtocolError, SarwError
 from sarw_edge.gateway import holds as hd
 from sarw_edge.gateway import rosmsg
 from sarw_edge.gateway.hub import (
@@ -55,6 +55,7 @@ from sarw_edge.gateway.wire import dumps
 from sarw_edge.geometry import invert_transform, matrix_from_pose_msg, pose_msg_from_matrix
 from sarw_edge.node.base import Node
 from sarw_edge.protocol import keys
+from sarw_edge.protocol.codec import encode, encoding_for
 from sarw_edge.protocol.frames import (
     AgentKind,
     Alignment,
@@ -74,6 +75,7 @@ from sarw_edge.protocol.frames import (
     RosMessage,
     SpatialMesh,
 )
+from sarw_edge.protocol.wire import decode_sample
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,8 @@ class Gateway(Node[GatewayParams]):
         self._ev_other: list[Event] = []
         self._ev_posted = False
         self._ev_dropped = 0
+        self._out: list[tuple[str, str]] = []
+        self._out_posted = False
         self.server: WebSocketServer | None = None
         self.runner: WebSocketServer | InlineRunner
         if p.serve and not self.ctx.simulated:
@@ -183,7 +187,7 @@ class Gateway(Node[GatewayParams]):
         self.subscribe(self.pattern("human.alignment"), Alignment, self.on_alignment)
         self.subscribe(self.pattern("coord.ownership"), None, self.on_ownership)
         if p.pass_through:
-            self.subscribe(self.pattern("ros"), RosMessage, self.on_ros)
+            self._subscribe_ros()
         if self.mapping.of_role(Role.EVENTS):
             self.subscribe(self.pattern("game.events"), GameEvent, self.on_game_event)
         self.request(self.key("coord.snapshot"), None, self._on_snapshot)
@@ -493,9 +497,8 @@ class Gateway(Node[GatewayParams]):
         return out
 
     def _fan_out(self, states: list[HologramState], human_id: str | None) -> None:
-        msgs = self._messages(states, human_id)
-        if msgs:
-            self.runner.submit(lambda hub, now: [hub.publish(t, m, now) for t, m in msgs])
+        for t, m in self._messages(states, human_id):
+            self._deliver_later(t, m)
 
     def _send_current(self, client: int, b: Bound) -> None:
         r = b.route
@@ -525,6 +528,31 @@ class Gateway(Node[GatewayParams]):
 
     # ------------------------------------------------------------------ pass-through
 
+    def _subscribe_ros(self) -> None:
+        """Pass-through in. A zenoh session hears its own publications: with a
+        raw subscription (the zenoh bus has one) our own payloads are known by
+        their bytes and skipped before any decoding; otherwise they are
+        recognised by ``header.source`` after it."""
+        raw = getattr(self.bus, "subscribe_raw", None)
+        self._own: dict[bytes, None] | None = None
+        if raw is None:
+            self.subscribe(self.pattern("ros"), RosMessage, self.on_ros)
+            return
+        self._own = {}
+        self._handles.append(raw(self.pattern("ros"), self._on_ros_raw))
+
+    def _on_ros_raw(self, key: str, data: bytes, encoding: str | None) -> None:
+        own = self._own
+        if own is not None and data in own:
+            del own[data]
+            return
+        try:
+            frame = decode_sample(key, data, RosMessage)
+        except ProtocolError as err:
+            self.rejections.record(key, err, self.clock.now())
+            return
+        self.on_ros(key, frame)
+
     def _pass_out(self, ev: ClientPublished, now: float) -> None:
         if not self.params.pass_through:
             return
@@ -535,15 +563,37 @@ class Gateway(Node[GatewayParams]):
             self.count("ros_unkeyable")
             return
         self.count("ros_out")
-        self.publish(k, RosMessage(self.header(stream="ros"), name, ev.type, ev.msg_json))
+        frame = RosMessage(self.header(stream="ros"), name, ev.type, ev.msg_json)
+        own = self._own
+        if own is None:
+            self.publish(k, frame)
+            return
+        data = encode(frame)
+        own[data] = None
+        if len(own) > 4096:  # echoes that never came (dropped): forget the oldest
+            del own[next(iter(own))]
+        self.bus.publish_bytes(k, data, encoding_for(frame))  # type: ignore[attr-defined]
 
     def on_ros(self, key: str, frame: RosMessage) -> None:
         if frame.header.source == self.source:
             return  # our own publication, already delivered to our clients
         self.count("ros_in")
-        topic, text = "/" + frame.topic.strip("/"), frame.msg_json
+        topic = "/" + frame.topic.strip("/")
         if self.hub.has_subscribers(topic):
-            self.runner.submit(lambda hub, now: hub.publish(topic, text, now))
+            self._deliver_later(topic, frame.msg_json)
+
+    def _deliver_later(self, topic: str, msg_json: str) -> None:
+        """Queue a delivery to the hub; one hand-over per burst of the inbox."""
+        self._out.append((topic, msg_json))
+        if not self._out_posted:
+            self._out_posted = True
+            self.bus.inbox.post(self._flush_out)
+
+    def _flush_out(self) -> None:
+        batch, self._out = self._out, []
+        self._out_posted = False
+        if batch:
+            self.runner.submit(lambda hub, now: [hub.publish(t, m, now) for t, m in batch])
 
     # ------------------------------------------------------------------ services
 
