@@ -76,7 +76,7 @@ from sarw_edge.vpt.fov import Headset, fov_of  # noqa: E402
 from sarw_edge.vpt.models import CasterCache, hologram_from_state  # noqa: E402
 from sarw_edge.vpt.objects import ObjectParams, object_vpt  # noqa: E402
 from sarw_edge.vpt.raycast import Backend  # noqa: E402
-from sarw_edge.vpt.regions import RegionMap, RegionParams, VoxelGrid, room_grid  # noqa: E402
+from sarw_edge.vpt.regions import RegionMap, RegionParams, RegionStatic, VoxelGrid, room_grid  # noqa: E402
 from sarw_edge.vpt.scene import StaticScene, VptHologram  # noqa: E402
 
 KIND = "vpt-worker"
@@ -177,6 +177,7 @@ class VptWorker(Node[VptWorkerParams]):
         self.mesh_order: list[str] = []  # humans by latest mesh update, newest last
         self.alignments: dict[str, NDArray[np.float64]] = {}
         self._scenes: dict[str, tuple[int, StaticScene]] = {}
+        self._region_static: dict[str, RegionStatic] = {}
         self._owned: set[str] = set()
         self._heard: set[Incarnation] = set()
         self._next_announce = self.clock.now() + p.announce_s
@@ -426,7 +427,12 @@ class VptWorker(Node[VptWorkerParams]):
     ) -> None:
         src, version, scene = scene_info
         if h.regions is None or h.regions_scene != (src, version):
-            h.regions = RegionMap(self._grid(scene), scene, self.fov, self.region_params)
+            static = self._region_static.get(src)
+            if static is None or static.scene is not scene:
+                static = RegionStatic.build(self._grid(scene), scene, self.region_params.occupied)
+                self._region_static[src] = static
+                self.count("region_static_builds")
+            h.regions = RegionMap(static.grid, scene, self.fov, self.region_params, static)
             h.regions_scene = (src, version)
         h.regions.set_holograms(holos)
         r = h.regions.update(h.eye, h.R)

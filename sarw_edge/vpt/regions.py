@@ -137,6 +137,43 @@ def surface_points(vertices: FloatArray, faces: NDArray[np.int64], spacing: floa
     return np.concatenate(out)
 
 
+@dataclass(frozen=True, eq=False)
+class RegionStatic:
+    """The eye-independent part of a region map: which voxels are mapped and
+    occupied, for one grid and static scene. Build once and share it between
+    the region maps of every human in the same room.
+
+    ``base`` (N,): UNKNOWN or OCCUPIED per voxel; ``candidates`` (M,): flat
+    indices of mapped, unoccupied voxels (the ones rays are cast to);
+    ``centers`` (M, 3) their centres.
+    """
+
+    grid: VoxelGrid
+    scene: StaticScene
+    base: U8Array
+    candidates: NDArray[np.int64]
+    centers: FloatArray
+
+    @classmethod
+    def build(cls, grid: VoxelGrid, scene: StaticScene, occupied: bool = True) -> RegionStatic:
+        n = grid.size
+        centers = grid.centers()
+        mapped = np.zeros(n, dtype=bool)
+        occ = np.zeros(n, dtype=bool)
+        if not scene.is_empty:
+            lo, hi = scene.bounds
+            mapped = np.all((centers >= lo) & (centers <= hi), axis=1)
+            if occupied:
+                pts = surface_points(scene.vertices, scene.faces, grid.resolution / 2)
+                idx, inside = grid.index_of(pts)
+                occ[idx[inside]] = True
+                occ &= mapped
+        base = np.full(n, RegionCode.UNKNOWN, dtype=np.uint8)
+        base[occ] = RegionCode.OCCUPIED
+        cand = np.flatnonzero(mapped & ~occ)
+        return cls(grid, scene, base, cand, centers[cand])
+
+
 class RegionMap:
     """The cached region map of one human (see the module docstring).
 
@@ -151,6 +188,7 @@ class RegionMap:
         scene: StaticScene,
         fov: Fov = HOLOLENS1,
         params: RegionParams = RegionParams(),
+        static: RegionStatic | None = None,
     ) -> None:
         self.grid = grid
         self.fov = fov
@@ -160,30 +198,20 @@ class RegionMap:
         self._holograms: Sequence[VptHologram] = ()
         self._holo_sig: tuple[object, ...] = ()
         self._holo_dirty = False
-        self.set_scene(scene)
+        self.set_scene(scene, static)
 
     # ------------------------------------------------------------------ scene
 
-    def set_scene(self, scene: StaticScene) -> None:
-        """Replace the static scene: the voxel classes and visibility are redone."""
+    def set_scene(self, scene: StaticScene, static: RegionStatic | None = None) -> None:
+        """Replace the static scene: the voxel classes and visibility are redone
+        (``static``: its voxel classes, when already built for this grid)."""
+        if static is None or static.scene is not scene or static.grid != self.grid:
+            static = RegionStatic.build(self.grid, scene, self.params.occupied)
         self.scene = scene
-        n = self.grid.size
-        centers = self.grid.centers()
-        mapped = np.zeros(n, dtype=bool)
-        occupied = np.zeros(n, dtype=bool)
-        if not scene.is_empty:
-            lo, hi = scene.bounds
-            mapped = np.all((centers >= lo) & (centers <= hi), axis=1)
-            if self.params.occupied:
-                pts = surface_points(scene.vertices, scene.faces, self.grid.resolution / 2)
-                idx, inside = self.grid.index_of(pts)
-                occupied[idx[inside]] = True
-                occupied &= mapped
-        base = np.full(n, RegionCode.UNKNOWN, dtype=np.uint8)
-        base[occupied] = RegionCode.OCCUPIED
-        self._static_base = base
-        self._cand = np.flatnonzero(mapped & ~occupied)
-        self._cand_centers = centers[self._cand]
+        self.static = static
+        self._static_base = static.base
+        self._cand = static.candidates
+        self._cand_centers = static.centers
         self._eye: FloatArray | None = None
 
     def set_holograms(self, holograms: Sequence[VptHologram]) -> None:

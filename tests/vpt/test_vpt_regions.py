@@ -139,3 +139,18 @@ def test_backends_give_the_same_region_map() -> None:
     n = full_regions(grid, static(mesh, Backend.NUMPY), STANDING, np.eye(3), holos_n)
     assert (e.grid != n.grid).sum() <= 2  # float32 vs float64 at grazing voxels
     assert (e.grid == RegionCode.BLOCKED).sum() > 20
+
+
+def test_humans_in_one_room_share_the_static_voxel_classes(scene: StaticScene, grid: VoxelGrid) -> None:
+    from sarw_edge.vpt.regions import RegionStatic
+
+    static = RegionStatic.build(grid, scene)
+    a = RegionMap(grid, scene, static=static)
+    b = RegionMap(grid, scene, static=static)
+    assert a.static is b.static is static
+    np.testing.assert_array_equal(
+        a.update(STANDING, np.eye(3)).grid, full_regions(grid, scene, STANDING, np.eye(3)).grid
+    )
+    np.testing.assert_array_equal(
+        b.update(CROUCHING, np.eye(3)).grid, full_regions(grid, scene, CROUCHING, np.eye(3)).grid
+    )
