@@ -1,8 +1,6 @@
 # One robot laptop: VPT workers (one per core by default) and the robot's own
 # nodes. Its router listens on 7448 and connects to the coordinator device's
 # router on 7447, so the robot's nodes see the whole workspace.
-# Some kinds named here (robot-agent, augment-cloud, augment-image, alignment)
-# are still being written; until they exist `sarw-edge check` names them.
 workspace: lab
 device: robot1
 zenoh:
@@ -16,7 +14,10 @@ nodes:
     kind: alignment
   - id: augment-cloud
     kind: augment-cloud
+    params: {robot_id: robot1}
   - id: augment-image
     kind: augment-image
+    params: {robot_id: robot1}
   - id: agent
     kind: robot-agent
+    params: {robot_id: robot1}
