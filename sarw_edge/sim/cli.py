@@ -1,0 +1,95 @@
+"""``sarw-edge sim ...``: the simulated workspace.
+
+::
+
+    sarw-edge sim study --trials 10 --seed 0 --out runs/study
+    sarw-edge sim game [--scenario paper-1h1r] [--seed 1]     one game, lockstep, printed
+    sarw-edge sim scenarios                                   the built-in scenarios
+
+The live game over real processes is ``sarw-edge up deploy/sim.yaml``.
+Errors print ``error: ...`` and exit 2 (a user's mistake) or 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sarw_edge.errors import SarwError
+from sarw_edge.sim.scenario import builtin_scenarios, load_scenario
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="sarw-edge sim", description="the simulated shared AR workspace")
+    sub = ap.add_subparsers(dest="command")
+    st = sub.add_parser("study", help="the paper's study: Human vs Human+Robot groups, lockstep, simulated time")
+    st.add_argument("--trials", type=int, default=10, help="trials per group (the paper: 10)")
+    st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--out", type=Path, default=Path("runs/study"), help="folder for results.json, events.jsonl, figures")
+    st.add_argument("--scenario", default="paper-1h1r", help="a built-in scenario or a YAML file (with a robot)")
+    st.add_argument("--time-limit", type=float, default=900.0, help="seconds of simulated time per game")
+    st.add_argument("--no-progress", action="store_true")
+    gm = sub.add_parser("game", help="play one game under the lockstep driver and print it")
+    gm.add_argument("--scenario", default="paper-1h1r")
+    gm.add_argument("--seed", type=int, default=1)
+    gm.add_argument("--time-limit", type=float, default=900.0)
+    gm.add_argument("--json", action="store_true", help="print the trial's events as JSON lines")
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    return ap
+
+
+def _study(ns: argparse.Namespace) -> int:
+    from sarw_edge.sim.study import StudyConfig, run_study, stderr, table
+
+    if ns.trials < 1:
+        print("error: --trials: expected at least 1", file=sys.stderr)
+        return 2
+    cfg = StudyConfig(trials=ns.trials, seed=ns.seed, scenario=ns.scenario, time_limit_s=ns.time_limit)
+    results = run_study(cfg, ns.out, None if ns.no_progress else stderr)
+    print(table(results))
+    print(f"wrote {ns.out}/results.json, events.jsonl, trials.json and the figures (fig5b_costs, fig7_times, fig6_map)")
+    return 0
+
+
+def _game(ns: argparse.Namespace) -> int:
+    from sarw_edge.sim.study import run_game
+
+    sc = load_scenario(ns.scenario)
+    tr = run_game(sc, ns.scenario, ns.seed, time_limit_s=ns.time_limit)
+    for e in tr.events:
+        if ns.json:
+            print(json.dumps(e, sort_keys=True))
+        elif e["kind"] == "collected":
+            print(f"[{e['t']:7.1f} s] {e['hologram_id']} collected by {e['agent_id']}")
+        elif e["kind"] == "end":
+            print(f"[{e['t']:7.1f} s] game over: {e['detail']}")
+    if not ns.json:
+        print(f"{sc.name}: {tr.reason} in {tr.time_s:.1f} s (seed {ns.seed}); claim conflicts {tr.conflicts}")
+    return 0 if tr.reason == "complete" else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ns = _parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        if ns.command == "study":
+            return _study(ns)
+        if ns.command == "game":
+            return _game(ns)
+        if ns.command == "scenarios":
+            for name in builtin_scenarios():
+                print(f"{name}: {load_scenario(name).description}")
+            return 0
+    except SarwError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    _parser().print_help()
+    return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
