@@ -113,7 +113,7 @@ def _header(v: Any, lim: Limits, expected: type[Frame] | None) -> tuple[type[Fra
 def from_plain(obj: Any, expected: type[F] | None = None, limits: Limits = DEFAULT_LIMITS) -> F:
     """Validate plain values (from msgpack or canonical JSON) into a frame."""
     if type(obj) is not dict:
-        raise DecodeError(f"a frame is a map, got {_show(obj)}", cause="not_a_map")
+        raise DecodeError(f"payload: expected a frame (a map), got {_show(obj)}", field="payload", cause="not_a_map")
     cls, hdr = _header(obj.get("header"), limits, expected)
     st = _STRUCTS.get(cls) or struct_codec(cls)
     return cast(F, st.build(obj, limits, {"header": hdr}))
@@ -140,19 +140,31 @@ def decode(data: bytes | bytearray | memoryview, expected: type[F] | None = None
     try:
         size = len(data)
     except TypeError as err:
-        raise DecodeError(f"expected bytes, got {type(data).__name__}", cause="msgpack") from err
+        raise DecodeError(
+            f"payload: expected bytes, got {type(data).__name__}", field="payload", cause="msgpack"
+        ) from err
     if size > limits.max_bytes:
-        raise DecodeError(f"frame of {size} bytes exceeds the limit of {limits.max_bytes}", cause="too_large")
+        raise DecodeError(
+            f"payload: expected at most {limits.max_bytes} bytes (the limit), got {size}",
+            field="payload",
+            cause="too_large",
+        )
     try:
         obj = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False, ext_hook=_no_ext)
     except Exception as err:  # ValueError, ExtraData, FormatError, StackError, ... on hostile input
-        raise DecodeError(f"not msgpack: {type(err).__name__}: {err}", cause="msgpack") from err
+        raise DecodeError(
+            f"payload: expected msgpack, got {type(err).__name__}: {err}", field="payload", cause="msgpack"
+        ) from err
     try:
         return from_plain(obj, expected, limits)
     except ProtocolError:
         raise
     except Exception as err:  # a bug in a validator must not crash a node
-        raise DecodeError(f"malformed frame: {type(err).__name__}: {err}", cause="malformed") from err
+        raise DecodeError(
+            f"payload: expected a well-formed frame, got {type(err).__name__}: {err}",
+            field="payload",
+            cause="malformed",
+        ) from err
 
 
 def to_json(frame: Frame) -> str:
@@ -165,19 +177,29 @@ def from_json(text: str | bytes, expected: type[F] | None = None, limits: Limits
     try:
         size = len(text)
     except TypeError as err:
-        raise DecodeError(f"expected JSON text, got {type(text).__name__}", cause="json") from err
+        raise DecodeError(
+            f"payload: expected JSON text, got {type(text).__name__}", field="payload", cause="json"
+        ) from err
     if size > limits.max_bytes:
-        raise DecodeError(f"frame of {size} bytes exceeds the limit of {limits.max_bytes}", cause="too_large")
+        raise DecodeError(
+            f"payload: expected at most {limits.max_bytes} bytes (the limit), got {size}",
+            field="payload",
+            cause="too_large",
+        )
     try:
         obj = json.loads(text)
     except (ValueError, TypeError, RecursionError) as err:  # UnicodeDecodeError is a ValueError
-        raise DecodeError(f"not JSON: {err}", cause="json") from err
+        raise DecodeError(f"payload: expected JSON, got {err}", field="payload", cause="json") from err
     try:
         return from_plain(obj, expected, limits)
     except ProtocolError:
         raise
     except Exception as err:
-        raise DecodeError(f"malformed frame: {type(err).__name__}: {err}", cause="malformed") from err
+        raise DecodeError(
+            f"payload: expected a well-formed frame, got {type(err).__name__}: {err}",
+            field="payload",
+            cause="malformed",
+        ) from err
 
 
 def encoding_for(frame: Frame) -> str:

@@ -131,8 +131,9 @@ def key(workspace: str, stream: str, **ids: str) -> str:
 
 
 def _check_topic(topic: str) -> None:
-    parts = topic.strip("/").split("/")
-    if not topic.strip("/") or not all(_ID.match(p) for p in parts):
+    # no stripping: "/chatter" would make the key "ros//chatter", an empty chunk
+    parts = topic.split("/") if isinstance(topic, str) else [""]
+    if not all(_ID.match(p) for p in parts):
         raise KeyExprError(
             f"ros topic {topic!r}: expected segments of letters, digits, '_', '.', '~' or '-'", field="topic"
         )
@@ -156,7 +157,7 @@ _PARSERS: list[tuple[str, re.Pattern[str]]] = []
 for _name, (_tmpl, _schemas) in STREAMS.items():
     _rx = re.escape(_tmpl)
     _rx = re.sub(r"\\{(\w+)\\}", lambda m: f"(?P<{m.group(1)}>[A-Za-z0-9_.~-]+)", _rx)
-    _rx = _rx.replace("(?P<topic>[A-Za-z0-9_.~-]+)", "(?P<topic>[A-Za-z0-9_.~/-]+)")
+    _rx = _rx.replace("(?P<topic>[A-Za-z0-9_.~-]+)", "(?P<topic>[A-Za-z0-9_.~-]+(?:/[A-Za-z0-9_.~-]+)*)")
     _PARSERS.append((_name, re.compile(r"^(?P<__ws>[A-Za-z0-9_.~-]+)/" + _rx + "$")))
 
 

@@ -59,7 +59,7 @@ def encode(key: Any, text: str) -> bytes:
     try:
         obj = json.loads(text)
     except (ValueError, RecursionError) as err:
-        raise DecodeError(f"not JSON: {err}", cause="json") from err
+        raise DecodeError(f"value: expected JSON, got {err}", field="value", cause="json") from err
     parsed = keys.parse(key)
     if isinstance(obj, dict):
         _fill_header(obj, parsed)

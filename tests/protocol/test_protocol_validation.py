@@ -234,7 +234,7 @@ def test_limits_bound_points_vertices_faces_pixels() -> None:
 
 def test_limits_bound_bytes_items_strings() -> None:
     data = encode(EX["point_cloud"])
-    with pytest.raises(DecodeError, match="exceeds the limit"):
+    with pytest.raises(DecodeError, match="expected at most"):
         decode(data, limits=Limits(max_bytes=len(data) - 1))
     rejects(plain("point_cloud"), "points", "limit", Limits(max_array_bytes=35))
     rejects(plain("body_keypoints"), "detections[0].keypoints", "limit", Limits(max_items=2))
