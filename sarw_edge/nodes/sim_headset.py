@@ -69,7 +69,7 @@ class SimHeadset(Node[SimHeadsetParams]):
         self.T_holo_map = invert_transform(self.T_map_holo)
         self.frame = f"holo/{p.human_id}"
         mesh = world.room_mesh
-        v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, p.mesh_edge_m)
+        v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, p.mesh_edge_m)  # type: ignore[no-untyped-call]
         self.mesh_map = (np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64))
         self.truth: np.ndarray | None = None
         self.next_mesh = self.clock.now()

@@ -29,7 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     st = sub.add_parser("study", help="the paper's study: Human vs Human+Robot groups, lockstep, simulated time")
     st.add_argument("--trials", type=int, default=10, help="trials per group (the paper: 10)")
     st.add_argument("--seed", type=int, default=0)
-    st.add_argument("--out", type=Path, default=Path("runs/study"), help="folder for results.json, events.jsonl, figures")
+    st.add_argument(
+        "--out", type=Path, default=Path("runs/study"), help="folder for results.json, events.jsonl, figures"
+    )
     st.add_argument("--scenario", default="paper-1h1r", help="a built-in scenario or a YAML file (with a robot)")
     st.add_argument("--time-limit", type=float, default=900.0, help="seconds of simulated time per game")
     st.add_argument("--no-progress", action="store_true")

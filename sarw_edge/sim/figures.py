@@ -63,7 +63,14 @@ def fig_times(path: Path, results: dict[str, Any]) -> None:
     for i, d in enumerate(data):
         ax.scatter(np.full(len(d), i + 1) + rng.uniform(-0.08, 0.08, len(d)), d, s=14, color="k", zorder=3)
     paper = results["paper"]
-    ax.scatter([1, 2], [paper["human"]["mean_s"], paper["human_robot"]["mean_s"]], marker="x", color="#c44e52", zorder=4, label="paper mean")
+    ax.scatter(
+        [1, 2],
+        [paper["human"]["mean_s"], paper["human_robot"]["mean_s"]],
+        marker="x",
+        color="#c44e52",
+        zorder=4,
+        label="paper mean",
+    )
     ax.set_ylabel("completion time (s)")
     ax.set_title(f"p = {results['p_value']:.3g} (Welch)")
     ax.legend(loc="upper right", fontsize=8)
@@ -99,7 +106,7 @@ def fig_map(path: Path, scenario: Scenario, trial: Trial | None) -> None:
     from matplotlib.patches import Rectangle
 
     world = World.build(scenario)
-    floor, origin = start_regions(world)
+    floor, _origin = start_regions(world)
     r = scenario.room
     fig, ax = plt.subplots(figsize=(6, 6))
     # RegionCode: 0 unknown, 1 focus, 2 transition, 3 blocked, 4 occupied
@@ -128,7 +135,10 @@ def fig_map(path: Path, scenario: Scenario, trial: Trial | None) -> None:
     ax.set_xlim(r.xmin, r.xmax)
     ax.set_ylim(r.ymin, r.ymax)
     ax.set_aspect("equal")
-    ax.set_title("Regions 10-20 cm above the floor at the start (yellow focus, light blue transition, dark blue blocked)", fontsize=7)
+    ax.set_title(
+        "Regions 10-20 cm above the floor at the start (yellow focus, light blue transition, dark blue blocked)",
+        fontsize=7,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -103,7 +103,8 @@ def yaw_pitch_matrix(yaw: float, pitch: float) -> FloatArray:
     cp, sp = math.cos(pitch), math.sin(pitch)
     Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
     Ry = np.array([[cp, 0.0, -sp], [0.0, 1.0, 0.0], [sp, 0.0, cp]])  # pitch up = rotate -pitch about y
-    return Rz @ Ry
+    out: FloatArray = Rz @ Ry
+    return out
 
 
 def pose_matrix(p: tuple[float, float, float] | FloatArray, yaw: float) -> FloatArray:
@@ -194,7 +195,7 @@ class HumanAgent:
     def _scan_targets(self) -> list[tuple[float, float]]:
         """Gaze (yaw, pitch) targets for a full turn from the current yaw."""
         step = math.radians(0.66 * self.eyes.fov.horizontal_deg)
-        n = int(math.ceil(2 * math.pi / step))
+        n = math.ceil(2 * math.pi / step)
         bands = [math.radians(-32.0), math.radians(-12.0), math.radians(8.0)]
         y0 = self.state.yaw
         sign = 1.0 if self.rng.random() < 0.5 else -1.0
@@ -267,9 +268,8 @@ class HumanAgent:
             self._turn_towards(s.walk_yaw, self.traits.walk_pitch, dt)
             return
         s.speed = 0.0
-        if t.gaze:
-            if self._turn_towards(*t.gaze[0], dt):
-                t.gaze.pop(0)
+        if t.gaze and self._turn_towards(*t.gaze[0], dt):
+            t.gaze.pop(0)
 
     # ------------------------------------------------------------------ perception
 
@@ -335,9 +335,8 @@ class HumanAgent:
                 if not self.seen[t.place]:
                     self.given_up[t.place] = True
                 self._next(now, table)
-        elif m is Mode.IDLE:
-            if self.known or now >= t.until:
-                self._next(now, table)
+        elif m is Mode.IDLE and (self.known or now >= t.until):
+            self._next(now, table)
         return []
 
     def _next(self, now: float, table: dict[str, HoloView]) -> None:

@@ -108,11 +108,18 @@ def game_nodes(
             NodeSpec(
                 "sim-headset",
                 f"headset-{h.id}",
-                {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.headset_hz, "publish_map": aligned_headsets},
+                {
+                    "human_id": h.id,
+                    "scenario": scenario_ref,
+                    "rate_hz": rates.headset_hz,
+                    "publish_map": aligned_headsets,
+                },
             )
         )
         out.append(
-            NodeSpec("sim-human", f"human-{h.id}", {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.human_hz})
+            NodeSpec(
+                "sim-human", f"human-{h.id}", {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.human_hz}
+            )
         )
     for r in scenario.robots:
         out.append(

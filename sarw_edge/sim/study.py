@@ -58,7 +58,7 @@ class Recorder(Node[Any]):
     KIND = "study-recorder"
 
     def start(self) -> None:
-        self.log: list[dict[str, Any]] = []
+        self.records: list[dict[str, Any]] = []
         self.first_vpt: dict[str, VptObjects] = {}
         self.owners: dict[str, str] = {}
         self.conflicts = 0
@@ -76,7 +76,16 @@ class Recorder(Node[Any]):
     def on_game(self, key: str, ev: GameEvent) -> None:
         if ev.kind == "start":
             self.start_t = self.clock.now()
-        self.log.append({"t": round(self._t(), 3), "kind": ev.kind, "hologram_id": ev.hologram_id, "agent_id": ev.agent_id, "detail": ev.detail, "value": ev.value})
+        self.records.append(
+            {
+                "t": round(self._t(), 3),
+                "kind": ev.kind,
+                "hologram_id": ev.hologram_id,
+                "agent_id": ev.agent_id,
+                "detail": ev.detail,
+                "value": ev.value,
+            }
+        )
 
     def on_ownership(self, key: str, frame: Any) -> None:
         if isinstance(frame, OwnershipGrant):
@@ -84,10 +93,25 @@ class Recorder(Node[Any]):
             if old and old != frame.agent_id:
                 self.conflicts += 1
             self.owners[frame.hologram_id] = frame.agent_id
-            self.log.append({"t": round(self._t(), 3), "kind": "grant", "hologram_id": frame.hologram_id, "agent_id": frame.agent_id})
+            self.records.append(
+                {
+                    "t": round(self._t(), 3),
+                    "kind": "grant",
+                    "hologram_id": frame.hologram_id,
+                    "agent_id": frame.agent_id,
+                }
+            )
         elif isinstance(frame, OwnershipRelease):
             self.owners.pop(frame.hologram_id, None)
-            self.log.append({"t": round(self._t(), 3), "kind": "release", "hologram_id": frame.hologram_id, "agent_id": frame.agent_id, "detail": frame.reason})
+            self.records.append(
+                {
+                    "t": round(self._t(), 3),
+                    "kind": "release",
+                    "hologram_id": frame.hologram_id,
+                    "agent_id": frame.agent_id,
+                    "detail": frame.reason,
+                }
+            )
 
     def on_states(self, key: str, frame: HologramStates) -> None:
         for s in frame.states:
@@ -162,13 +186,33 @@ def run_game(
                 traits[nid] = {k: float(v) for k, v in vars(tt).items()}
         first = {
             hid: [
-                {"hologram_id": o.hologram_id, "cost": o.cost, "occluded": o.occluded, "in_fov": o.in_fov, "visible_fraction": o.visible_fraction}
+                {
+                    "hologram_id": o.hologram_id,
+                    "cost": o.cost,
+                    "occluded": o.occluded,
+                    "in_fov": o.in_fov,
+                    "visible_fraction": o.visible_fraction,
+                }
                 for o in f.objects
             ]
             for hid, f in rec.first_vpt.items()
         }
-        by = {e["hologram_id"]: e["agent_id"] for e in rec.log if e["kind"] == "collected"}
-        return Trial(group, index, seed, t, reason, rec.log, traces, first, traits, by, rec.conflicts, rec.foreign_moves, steps)
+        by = {e["hologram_id"]: e["agent_id"] for e in rec.records if e["kind"] == "collected"}
+        return Trial(
+            group,
+            index,
+            seed,
+            t,
+            reason,
+            rec.records,
+            traces,
+            first,
+            traits,
+            by,
+            rec.conflicts,
+            rec.foreign_moves,
+            steps,
+        )
     finally:
         ls.close()
 
@@ -216,7 +260,7 @@ class StudyConfig:
 
 
 def progress_bar(done: int, total: int, label: str, width: int = 30) -> str:
-    k = int(round(width * done / max(total, 1)))
+    k = round(width * done / max(total, 1))
     return f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total} {label}"
 
 
@@ -248,7 +292,9 @@ def run_study(
                 trials.append(tr)
                 if log_file is not None:
                     for e in tr.events:
-                        log_file.write(json.dumps({"group": group, "trial": i, "seed": tr.seed, **e}, sort_keys=True) + "\n")
+                        log_file.write(
+                            json.dumps({"group": group, "trial": i, "seed": tr.seed, **e}, sort_keys=True) + "\n"
+                        )
         if progress:
             progress(progress_bar(total, total, "done") + "\n")
     finally:
@@ -269,7 +315,9 @@ def run_study(
         "claim_conflicts": sum(t.conflicts for t in trials),
         "moves_by_non_holders": sum(t.foreign_moves for t in trials),
         "collected_by_robot": {
-            str(t.index): sorted(h for h, a in t.collected_by.items() if a.startswith("r")) for t in trials if t.group == "human_robot"
+            str(t.index): sorted(h for h, a in t.collected_by.items() if a.startswith("r"))
+            for t in trials
+            if t.group == "human_robot"
         },
         "paper": {"human": {"mean_s": 202, "median_s": 206}, "human_robot": {"mean_s": 135, "median_s": 134}, "n": 10},
         "rates_hz": vars(cfg.rates),
@@ -292,8 +340,12 @@ def table(results: dict[str, Any]) -> str:
     for g in GROUPS:
         s = results["groups"][g]
         pm = paper[g]
-        lines.append(f"{g:<12} {s['n']:>3} {s['mean_s']:>8.1f} {s['median_s']:>9.1f} {s['std_s']:>7.1f}   {pm['mean_s']} / {pm['median_s']}")
-    lines.append(f"Welch t = {results['welch_t']:.2f}, df = {results['welch_df']:.1f}, two-sided p = {results['p_value']:.3g}")
+        lines.append(
+            f"{g:<12} {s['n']:>3} {s['mean_s']:>8.1f} {s['median_s']:>9.1f} {s['std_s']:>7.1f}   {pm['mean_s']} / {pm['median_s']}"
+        )
+    lines.append(
+        f"Welch t = {results['welch_t']:.2f}, df = {results['welch_df']:.1f}, two-sided p = {results['p_value']:.3g}"
+    )
     if results["incomplete"]:
         lines.append(f"incomplete trials: {', '.join(results['incomplete'])}")
     return "\n".join(lines)

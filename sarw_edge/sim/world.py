@@ -37,7 +37,7 @@ def _yaw_matrix(x: float, y: float, z: float, yaw: float) -> NDArray[np.float64]
 
 
 def _box(extents: tuple[float, float, float], T: NDArray[np.float64]) -> trimesh.Trimesh:
-    m = trimesh.creation.box(extents=extents)
+    m: trimesh.Trimesh = trimesh.creation.box(extents=extents)
     m.apply_transform(T)
     return m
 
@@ -122,8 +122,7 @@ class World:
         ]
         for f in self.scenario.furniture:
             parts += [_box(e, T) for e, T in furniture_parts(f)]
-        mesh = trimesh.util.concatenate(parts)
-        mesh.visual.vertex_colors = np.tile(np.array([170, 160, 150, 255], dtype=np.uint8), (len(mesh.vertices), 1))
+        mesh: trimesh.Trimesh = trimesh.util.concatenate(parts)  # type: ignore[assignment]
         return mesh
 
     @property
