@@ -391,6 +391,8 @@ class VptWorker(Node[VptWorkerParams]):
             # a safety net for a presence frame lost in a race
             self._next_announce = now + self.params.announce_s
             self._announce()
+        if any(s.model_hash not in self.models for s in self.states.values()):
+            self._fetch_models()  # a model that did not come: ask again (rate-limited)
         for hid in sorted(self.humans):
             if self.owns(hid):
                 self._serve(hid, now, regions=self.params.regions_hz > 0)

@@ -46,11 +46,12 @@ class World:
         self.probe.subscribe(keys.pattern(WS, "human.vpt.objects"), self._on_objects, VptObjects)
         self.probe.subscribe(keys.pattern(WS, "human.vpt.regions"), self._on_regions, VptRegions)
         self.model_queries = 0
+        self.model_ready = True
 
     def _model(self, key: str, payload: Frame | None) -> list[tuple[str, Frame]]:
         self.model_queries += 1
         h = keys.parse(key).ids["model_hash"]
-        if h != self.model.model_hash:
+        if h != self.model.model_hash or not self.model_ready:
             return []
         return [(key, ModelBlob(Header(), h, self.model.format, self.model.data))]
 
@@ -182,3 +183,26 @@ def test_a_mesh_in_the_headset_world_waits_for_the_alignment(world: World) -> No
     scene = w.scene_for("h0")
     assert scene is not None
     np.testing.assert_allclose(scene[2].bounds, [[-3.02, -3.02, -0.02], [3.02, 3.02, 2.52]], atol=1e-3)
+
+
+def test_a_carried_hologram_changes_the_costs_without_rebuilding_the_room(world: World) -> None:
+    w = world.ls.add(VptWorker, "w0", PARAMS)
+    world.model_ready = False  # the coordinator is late with the model
+    world.mesh("h0", room_with_table())
+    world.holograms({"x": (1.5, 0.0, 1.6)})
+    world.head("h0", (0.0, 0.0, 1.6))
+    world.run(1.0)
+    assert world.objects["h0"] and not world.objects["h0"][-1].objects
+    world.model_ready = True
+    world.run(3.0)  # asked again after model_retry_s
+    assert world.objects["h0"][-1].objects[0].cost == 0.0
+    for k in range(1, 11):  # carried around to the back, one state per tenth of a second
+        a = math.pi * k / 10
+        states = [
+            HologramState("x", world.model.model_hash, Pose((1.5 * math.cos(a), 1.5 * math.sin(a), 1.6)), version=1 + k)
+        ]
+        world.send(keys.key(WS, "hologram.state", hologram_id="x"), HologramStates(Header(0.0, "map", "t"), states))
+        world.run(0.1)
+    assert world.objects["h0"][-1].objects[0].cost > 0.9
+    assert w.counters["static_builds"] == 1.0
+    assert w.casters.built == 1

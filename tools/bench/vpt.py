@@ -442,7 +442,7 @@ def _ready(hz: Harness, workers: set[str]) -> Callable[[], bool]:
 
 def bench_speedup() -> None:
     humans = [f"p{i}" for i in range(8)]
-    params = {"objects_hz": 50.0, "regions_hz": 50.0, "stale_s": 5.0}
+    params = {"objects_hz": 10.0, "regions_hz": 10.0, "stale_s": 5.0}
     rates = {}
     for n in (1, 2):
         hz = Harness(f"vs{n}", humans)
