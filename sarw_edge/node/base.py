@@ -141,7 +141,7 @@ class Node(Generic[P]):
         return h
 
     def queryable(self, keyexpr: str, handler: QueryHandler) -> Handle:
-        h = self.bus.declare_queryable(keyexpr, handler)
+        h = self.bus.declare_queryable(keyexpr, self._guard_query(handler))
         self._handles.append(h)
         return h
 
@@ -167,6 +167,18 @@ class Node(Generic[P]):
                 handler(key, frame)
             except SarwError as err:
                 self.rejections.record(key, err, self.clock.now())
+
+        return run
+
+    def _guard_query(self, handler: QueryHandler) -> QueryHandler:
+        """A query that a handler refuses with a SarwError is counted and gets no reply."""
+
+        def run(key: str, payload: Frame | None) -> list[tuple[str, Frame]]:
+            try:
+                return handler(key, payload)
+            except SarwError as err:
+                self.rejections.record(key, err, self.clock.now())
+                return []
 
         return run
 
