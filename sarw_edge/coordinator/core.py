@@ -173,6 +173,7 @@ class Coordinator:
         self._by_token: dict[str, set[str]] = {}
         self._alive: set[str] = set()
         self._gone: dict[str, None] = {}
+        self._checked: dict[str, None] = {}  # tokens that parsed (bounded)
         self._models: set[str] = set()
         self._dirty: dict[str, None] = {}
         self._version = 0
@@ -364,29 +365,42 @@ class Coordinator:
     # ------------------------------------------------------------------ handlers
 
     def _move(self, ev: Move, now: float) -> list[Effect]:
-        e = self._rows.get(ev.hologram_id)
+        out: list[Effect] = []
+        if self.move(ev.hologram_id, ev.agent_id, ev.pose, out):
+            out.append(StatesChanged((self._rows[ev.hologram_id].state(),)))
+        return out
+
+    def move(self, hologram_id: str, agent_id: str, pose: Pose, out: list[Effect]) -> bool:
+        """The fast path of :class:`Move` for adapters under load: apply it
+        (``True``) or count the refusal (``False``); the only effects it may add
+        to ``out`` are journal ones (a version block). The caller publishes the
+        new state itself (``state(hologram_id)``). Windows and leases are
+        expired by the next ``handle``."""
+        e = self._rows.get(hologram_id)
         if e is None:
             self._count("moves_unknown")
-            return []
-        if e.owner != ev.agent_id:
+            return False
+        if e.owner != agent_id:
             self._count("moves_refused")
-            return []
-        out: list[Effect] = []
-        e.pose = ev.pose
+            return False
+        e.pose = pose
         self._touch(e, out)
-        self._dirty[e.hologram_id] = None
-        out.append(StatesChanged((e.state(),)))
-        return out
+        self._dirty[hologram_id] = None
+        return True
 
     def _claim(self, ev: Claim, now: float) -> list[Effect]:
         self._count("claims")
         e = self._rows.get(ev.hologram_id)
         if e is None:
             return self._refuse(ev, "", "unknown_hologram")
-        try:
-            check_token(ev.token)
-        except CoordinatorError:
-            return self._refuse(ev, e.owner, "bad_token")
+        if ev.token not in self._checked:
+            try:
+                check_token(ev.token)
+            except CoordinatorError:
+                return self._refuse(ev, e.owner, "bad_token")
+            if len(self._checked) >= self.config.gone_memory:
+                del self._checked[next(iter(self._checked))]
+            self._checked[ev.token] = None
         if ev.token in self._gone:
             return self._refuse(ev, e.owner, "token_gone")
         out: list[Effect] = []

@@ -11,8 +11,10 @@ Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
     coord/upload/<hash>   queryable  ModelBlob        -> Reply   (store a model's bytes)
     model/<hash>          queryable  (none)           -> ModelBlob
     hologram/<id>/move    subscribed HologramMove (applied from the holder only)
+    holograms/move/<src>  subscribed HologramMoves (many moves in one frame, same rule)
     live/**               watched    liveliness tokens (leases)
-    holograms/state       published  HologramStates: every change, batched per burst;
+    holograms/state       published  HologramStates: every change, batched per burst
+                                     (at most one frame per batch_ms);
                                      the whole table (snapshot=True) at keepalive_hz
     hologram/<id>/state   published  the same, one per hologram (per_hologram_state)
     hologram/<id>/model   published  ModelRef (at spawn and at start)
@@ -57,7 +59,6 @@ from sarw_edge.coordinator import (
     Effect,
     KeepAlive,
     ModelAdded,
-    Move,
     OwnershipChanged,
     Release,
     Remove,
@@ -79,6 +80,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     Frame,
     HologramMove,
+    HologramMoves,
     HologramRemove,
     HologramSpawn,
     HologramState,
@@ -128,6 +130,9 @@ class CoordinatorParams:
     holograms: list[PreloadHologram] = field(default_factory=list)
     #: agent ids allowed to spawn and remove (None: every agent)
     spawners: list[str] | None = None
+    #: at most one batched state frame per this many ms (changes meanwhile wait
+    #: for the next burst's end or tick); 0: one frame at the end of every burst
+    batch_ms: float = 2.0
     #: also publish each change on hologram/<id>/state
     per_hologram_state: bool = False
 
@@ -161,7 +166,12 @@ class CoordinatorNode(Node[CoordinatorParams]):
         now = self.clock.now()
         self.core = Coordinator.restore(journal.rows, journal.reserved, journal.models, now, config)
         self.models = ModelCache()
-        self._pending_states: dict[str, HologramState] = {}
+        #: holograms changed since the last flush (their state is read at the flush)
+        self._pending_states: dict[str, None] = {}
+        self._removed: dict[str, HologramState] = {}
+        self._flush_posted = False
+        self._last_flush = -1e18
+        self._batch_s = p.batch_ms / 1000.0
         self.restored = len(journal.rows)
         for name in p.models:
             self._preload_model(name)
@@ -177,6 +187,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self.queryable(self.pattern("coord.upload"), q(self._on_upload))
         self.queryable(self.pattern("model"), q(self._on_model))
         self.subscribe(self.pattern("hologram.move"), HologramMove, self._on_move)
+        self.subscribe(self.pattern("holograms.move"), HologramMoves, self._on_moves)
         self.watch(self.pattern("live"), self._on_token, history=True)
         self.tick_hz = p.tick_hz
         # republish the table and the models (late joiners, and after a restart)
@@ -192,6 +203,8 @@ class CoordinatorNode(Node[CoordinatorParams]):
 
     def tick(self, now: float) -> None:
         self._run(self.core.handle(Tick(), now))
+        if self._pending_states and not self._flush_posted:
+            self._flush_states()
 
     def health_counters(self) -> dict[str, float]:
         c = {k: float(v) for k, v in self.core.counters.items()}
@@ -224,17 +237,39 @@ class CoordinatorNode(Node[CoordinatorParams]):
                 )
         return reply
 
-    def _queue_states(self, states: tuple[HologramState, ...]) -> None:
-        first = not self._pending_states
-        for s in states:
-            self._pending_states[s.hologram_id] = s
-        if first:
+    def _post_flush(self) -> None:
+        if not self._flush_posted:
             # runs after every message already queued: one frame per burst
+            self._flush_posted = True
             self.bus.inbox.post(self._flush_states)
 
-    def _flush_states(self) -> None:
-        states = list(self._pending_states.values())
-        self._pending_states = {}
+    def _queue_states(self, states: tuple[HologramState, ...]) -> None:
+        self._post_flush()
+        for s in states:
+            if s.removed:
+                self._removed[s.hologram_id] = s
+            self._pending_states[s.hologram_id] = None
+
+    def _flush_states(self, force: bool = False) -> None:
+        """Publish the latest state of every hologram changed since the last
+        flush: at the end of a burst, but at most once per ``batch_ms`` (held
+        changes go out with the next burst's end or the next tick)."""
+        self._flush_posted = False
+        if not self._pending_states:
+            return
+        now = self.clock.now()
+        if not force and now - self._last_flush < self._batch_s:
+            return
+        self._last_flush = now
+        pending, self._pending_states = self._pending_states, {}
+        removed, self._removed = self._removed, {}
+        states = []
+        for hid in pending:
+            s = self.core.state(hid)
+            if s is None:
+                s = removed.get(hid)
+            if s is not None:
+                states.append(s)
         if not states:
             return
         header = self.header(stream="states")
@@ -422,7 +457,29 @@ class CoordinatorNode(Node[CoordinatorParams]):
         return [(self.key("model", model_hash=model_hash), blob)]
 
     def _on_move(self, key: str, frame: HologramMove) -> None:
-        self._run(self.core.handle(Move(frame.hologram_id, frame.agent_id, frame.pose), self.clock.now()))
+        # the hot path (every carried hologram at its carrier's rate): no effect
+        # objects, the state is built once per burst when the batch is flushed
+        out: list[Effect] = []
+        if self.core.move(frame.hologram_id, frame.agent_id, frame.pose, out):
+            if out:
+                self.store.write(out)
+            self._pending_states[frame.hologram_id] = None
+            if not self._flush_posted:
+                self._flush_posted = True
+                self.bus.inbox.post(self._flush_states)
+
+    def _on_moves(self, key: str, frame: HologramMoves) -> None:
+        out: list[Effect] = []
+        move = self.core.move
+        pending = self._pending_states
+        for m in frame.moves:
+            if move(m.hologram_id, m.agent_id, m.pose, out):
+                pending[m.hologram_id] = None
+        if out:
+            self.store.write(out)
+        if pending and not self._flush_posted:
+            self._flush_posted = True
+            self.bus.inbox.post(self._flush_states)
 
     def _on_token(self, token: str, alive: bool) -> None:
         ev = TokenSeen(token) if alive else TokenGone(token)

@@ -15,6 +15,8 @@ from sarw_edge.protocol.frames import (
     Frame,
     Header,
     HologramMove,
+    HologramMoves,
+    HologramPose,
     HologramSpawn,
     HologramStates,
     ModelBlob,
@@ -184,3 +186,27 @@ def test_keepalive_republishes_the_table_and_bad_requests_are_counted() -> None:
     late = ls.network.endpoint(WS, "late")
     assert late.query(keys.key(WS, "coord.claim", hologram_id="h")) == []  # no payload
     assert coord.rejections.total == 1
+
+
+def test_batched_moves_apply_only_from_holders() -> None:
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params())
+    states = events(ls, "holograms.state")
+    ls.add(Claimer, "r1", {"hologram": "h", "speed": 0.0})
+    ls.run_until(0.5)
+    assert coord.core.owner("h") == "r1"
+    bus = ls.network.endpoint(WS, "sim-driver")
+    moves = [
+        HologramPose("h", "r1", Pose((5.0, 0.0, 0.0))),
+        HologramPose("h", "r2", Pose((7.0, 0.0, 0.0))),
+        HologramPose("nope", "r1", Pose()),
+    ]
+    bus.publish(keys.key(WS, "holograms.move", source_id="sim-driver"), HologramMoves(Header(), moves))
+    ls.settle()
+    ls.run_until(0.6)
+    drain(ls)
+    seen = [
+        s.pose.position[0] for _, f in states if isinstance(f, HologramStates) for s in f.states if s.hologram_id == "h"
+    ]
+    assert 5.0 in seen and 7.0 not in seen
+    assert coord.core.counters["moves_refused"] == 1 and coord.core.counters["moves_unknown"] == 1
