@@ -44,8 +44,11 @@ from websockets.asyncio.client import ClientConnection, connect  # noqa: E402
 from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus  # noqa: E402
 from sarw_edge.protocol import keys  # noqa: E402
 from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose  # noqa: E402
+from sarw_edge.protocol.wire import decode_sample  # noqa: E402
 
 WS = "bench"
+#: latencies of the same moves seen on zenoh directly (robot -> coordinator -> here)
+ZENOH_ONLY: list[float] = []
 
 
 def free_port() -> int:
@@ -222,17 +225,35 @@ async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
                     lat.append(time.perf_counter() - t)
 
         task = asyncio.create_task(reader())
+        sent_z: dict[float, float] = {}
+        lat_z: list[float] = []
+
+        def on_state(k: str, f: Any) -> None:  # runs on zenoh's thread: the same state without the gateway
+            for st in f.states:
+                t = sent_z.pop(round(st.pose.position[0], 6), None)
+                if t is not None:
+                    lat_z.append(time.perf_counter() - t)
+
+        # the zenoh-only leg, timed in zenoh's callback thread (no inbox hop)
+        zsub = bus.session.declare_subscriber(
+            keys.key(WS, "holograms.state"),
+            lambda sample: on_state(
+                str(sample.key_expr), decode_sample(str(sample.key_expr), sample.payload.to_bytes())
+            ),
+        )
         key = keys.key(WS, "hologram.move", hologram_id="h1")
         n = int(seconds * 100)
         t0 = time.perf_counter()
         for i in range(n):
             x = round(1.0 + i * 1e-3, 6)
-            sent[x] = time.perf_counter()
+            sent[x] = sent_z[x] = time.perf_counter()
             bus.publish(key, HologramMove(Header(), "h1", "robot1", Pose((x, 0.5, 0.8))))
             await asyncio.sleep(max(0.0, t0 + (i + 1) / 100 - time.perf_counter()))
         await asyncio.sleep(0.5)
         task.cancel()
         await client.close()
+        zsub.undeclare()
+        ZENOH_ONLY.extend(lat_z[int(0.1 * len(lat_z)) :])
         return lat[int(0.1 * len(lat)) :]
     finally:
         bus.close()
@@ -288,7 +309,17 @@ def main() -> None:
 
         mv = np.array(asyncio.run(e2e_move(port_a, zport, args.seconds))) * 1e3
         p99 = float(np.percentile(mv, 99))
-        line("e2e_move_p99_ms", p99, "ms", budget=2.0, p50_ms=round(float(np.median(mv)), 4), n=len(mv))
+        z = np.array(ZENOH_ONLY) * 1e3
+        line(
+            "e2e_move_p99_ms",
+            p99,
+            "ms",
+            budget=2.0,
+            p50_ms=round(float(np.median(mv)), 4),
+            n=len(mv),
+            zenoh_only_p50_ms=round(float(np.median(z)), 4) if len(z) else None,
+            zenoh_only_p99_ms=round(float(np.percentile(z, 99)), 4) if len(z) else None,
+        )
 
         pub_cmd = [
             sys.executable,
