@@ -35,7 +35,7 @@ from sarw_edge.geometry import (
     quat_ros_from_unity,
     quat_unity_from_ros,
 )
-from sarw_edge.protocol.frames import Pose
+from sarw_edge.protocol.frames import HologramState, Pose
 
 
 class ConversionError(GatewayError):
@@ -304,4 +304,20 @@ def msg_from_mesh(vertices: NDArray[Any], faces: NDArray[Any], axes: Axes) -> di
     return {
         "triangles": [{"vertex_indices": t} for t in f.tolist()],
         "vertices": [{"x": x, "y": y, "z": z} for x, y, z in v.tolist()],
+    }
+
+
+def hologram_list(states: list[HologramState]) -> dict[str, Any]:
+    """The ``values`` of a ``list_holograms`` answer (poses in ``map``, ROS axes)."""
+    return {
+        "holograms": [
+            {
+                "hologram_id": s.hologram_id,
+                "model_hash": s.model_hash,
+                "owner": s.owner,
+                "version": s.version,
+                "pose": msg_from_stamped_pose(POSE, StampedPose(s.pose), Axes.ROS, TimeStyle.ROS1),
+            }
+            for s in states
+        ]
     }

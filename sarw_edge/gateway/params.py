@@ -1,0 +1,61 @@
+"""The gateway node's parameters (the ``params:`` of a ``kind: gateway`` node
+in a device file), checked when the file is loaded."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sarw_edge.errors import ConfigError
+from sarw_edge.gateway.mapping import HeadsetParams, Mapping, RouteParams
+
+
+@dataclass(frozen=True)
+class GatewayParams:
+    host: str = "127.0.0.1"
+    port: int = 9090
+    #: open the WebSocket server (off: the hub runs inline, as under lockstep)
+    serve: bool = True
+    headsets: list[HeadsetParams] = field(default_factory=list)
+    #: route templates for every headset (none given: the defaults)
+    routes: list[RouteParams] | None = None
+    #: a held hologram the app stopped moving is released after this long
+    release_after_s: float = 1.0
+    #: after a refusal, that client's moves of that hologram are ignored this long
+    retry_after_s: float = 0.5
+    claim_timeout_s: float = 3.0
+    #: messages kept per client before the oldest are dropped
+    queue_limit: int = 1000
+    max_message_bytes: int = 10_000_000
+    ping_interval_s: float = 5.0
+    ping_timeout_s: float = 5.0
+    #: accepted tokens (``?token=`` or ``Authorization: Bearer``); none: open
+    tokens: list[str] = field(default_factory=list)
+    tls_cert: str = ""
+    tls_key: str = ""
+    compression: bool = False
+    #: carry unmapped topics over zenoh (``sarw/<ws>/ros/<topic>``)
+    pass_through: bool = True
+    services_prefix: str = "/sarw"
+    #: stamp frames with the message's stamp (else the gateway's clock)
+    use_message_stamps: bool = False
+    tick_hz: float = 20.0
+    #: client publications waiting for the node thread (zenoh) before the oldest drop
+    event_limit: int = 5000
+    #: the process's GIL switch interval while the server runs (0: leave Python's 5 ms)
+    gil_switch_interval_s: float = 0.0005
+    #: also publish ``human.head_map`` (the head in ``map`` with the newest
+    #: Alignment); off when the alignment node does it
+    publish_head_map: bool = False
+
+    def __post_init__(self) -> None:
+        # checked when the device file is loaded (``sarw-edge check``), not at start
+        Mapping.build(self.headsets, self.routes)
+        if bool(self.tls_cert) != bool(self.tls_key):
+            raise ConfigError("params.tls_cert/tls_key: expected both or neither", field="params.tls_key")
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"params.port: expected 0..65535, got {self.port}", field="params.port")
+        for name in ("queue_limit", "max_message_bytes"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"params.{name}: expected >= 1, got {getattr(self, name)}", field=f"params.{name}")
+        if self.release_after_s <= 0 or self.tick_hz <= 0:
+            raise ConfigError("params.release_after_s, tick_hz: expected > 0", field="params.release_after_s")
