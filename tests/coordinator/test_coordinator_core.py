@@ -318,3 +318,9 @@ def test_invariants(steps: list[tuple[Event, float]], window: float) -> None:
             assert s.owner == holder.get(s.hologram_id, "")
         if isinstance(ev, (Spawn, Remove, Claim, Release)):
             assert sum(isinstance(e, Answer) for e in eff) == 1
+    # what the journal keeps restores the same table (owners as leases to confirm)
+    again = Coordinator.restore(c.rows(), c.version, [MODEL], now)
+    assert again.states() == c.states()
+    if c.states():
+        eff = again.handle(Spawn("zz", "sys", MODEL, pose(0)), now)
+        assert answer(eff).version > c.version  # type: ignore[union-attr]

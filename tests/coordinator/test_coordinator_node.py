@@ -117,11 +117,11 @@ def test_restart_keeps_live_holders_and_every_hologram(tmp_path: Path) -> None:
     assert st is not None and st.owner == "r1"
     # the restored pose is at most one flush interval (plus a tick) stale: r1 moves at 0.2 m/s
     assert abs(st.pose.position[0] - before.pose.position[0]) <= 0.2 * (0.05 + 0.02 + 1e-6)
-    assert st.version > before.version - 10
     ls.run_until(8.0)  # past the restart grace: r1's token is alive, so it keeps it
     assert coord2.core.owner("h") == "r1"
     st2 = coord2.core.state("h")
     assert st2 is not None and st2.pose.position[0] > st.pose.position[0]  # moves apply again
+    assert st2.version > before.version  # versions resume above every one handed out
     assert ls.node("r2").counters["refused"] == 1.0
 
 
