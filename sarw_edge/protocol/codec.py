@@ -32,6 +32,7 @@ from sarw_edge.protocol.fieldcodec import (
     MSGPACK,
     PLAIN,
     Limits,
+    Struct,
     _show,
     _within,
     struct_codec,
@@ -110,10 +111,28 @@ def _header(v: Any, lim: Limits, expected: type[Frame] | None) -> tuple[type[Fra
     return cls, cast(Header, hdr)
 
 
+#: schema -> its compiled codec, filled as frames are first seen
+_BY_SCHEMA: dict[str, Struct] = {}
+
+
 def from_plain(obj: Any, expected: type[F] | None = None, limits: Limits = DEFAULT_LIMITS) -> F:
     """Validate plain values (from msgpack or canonical JSON) into a frame."""
     if type(obj) is not dict:
         raise DecodeError(f"payload: expected a frame (a map), got {_show(obj)}", field="payload", cause="not_a_map")
+    h = obj.get("header")
+    if type(h) is dict:
+        schema = h.get("schema")
+        if type(schema) is str:
+            st = _BY_SCHEMA.get(schema)
+            if st is None and schema in REGISTRY:
+                st = _BY_SCHEMA[schema] = struct_codec(REGISTRY[schema])
+            if st is not None and st.frame is not None and (expected is None or st.cls is expected):
+                return cast(F, st.frame(obj, h, limits, _from_plain_slow))
+    return _from_plain_slow(obj, limits, expected)
+
+
+def _from_plain_slow(obj: dict[str, Any], limits: Limits, expected: type[F] | None = None) -> F:
+    """Step by step: the header (naming any error), then the fields."""
     cls, hdr = _header(obj.get("header"), limits, expected)
     st = _STRUCTS.get(cls) or struct_codec(cls)
     return cast(F, st.build(obj, limits, {"header": hdr}))

@@ -41,7 +41,7 @@ from typing import Any, cast
 import numpy as np
 
 from sarw_edge.errors import ValidationError
-from sarw_edge.protocol.frames import Frame
+from sarw_edge.protocol.frames import Frame, Header
 from sarw_edge.protocol.types import ArraySpec, QuatSpec
 
 #: integers on the wire are msgpack integers: int64 or uint64
@@ -484,6 +484,8 @@ class _Field:
 
 Plan = list[tuple[str, Decoder, bool, Any, "Callable[[], Any] | None"]]
 Builder = Callable[[Any, Limits, dict[str, Any]], Any]
+#: (frame map, its header map, limits, the slow path (map, limits) -> frame) -> frame
+FrameDecoder = Callable[[Any, dict[str, Any], Limits, Callable[[Any, Limits], Any]], Any]
 
 
 @dataclass
@@ -493,7 +495,8 @@ class Struct:
     ``dec(v, lim)`` checks ``v`` is a map and builds the instance; ``build(v,
     lim, first)`` builds it from a map known to be one, with the fields in
     ``first`` set as given (a frame's header); ``make(fields)`` builds it from
-    decoded values; ``enc(obj, mode)`` gives its plain map.
+    decoded values; ``enc(obj, mode)`` gives its plain map; ``frame(v, h, lim,
+    slow)`` (frame classes) decodes a whole frame whose header map is ``h``.
     """
 
     cls: type
@@ -502,6 +505,7 @@ class Struct:
     enc: Encoder
     build: Builder
     make: Callable[[dict[str, Any]], Any]
+    frame: FrameDecoder | None = None  # frame classes: the whole frame, header included
 
 
 _STRUCTS: dict[type, Struct] = {}
@@ -541,8 +545,8 @@ def _compile(cls: type) -> Struct:
         del _STRUCTS[cls]
         raise
     make = _maker(cls)
-    build, dec = _gen_decoders(cls, fields, make)
-    _STRUCTS[cls] = Struct(cls, fields, dec, _gen_encoder(cls, fields), build, make)
+    build, dec, frame = _gen_decoders(cls, fields, make)
+    _STRUCTS[cls] = Struct(cls, fields, dec, _gen_encoder(cls, fields), build, make, frame)
     return _STRUCTS[cls]
 
 
@@ -607,7 +611,9 @@ def _slow_field(f: _Field) -> Decoder:
     return slow
 
 
-def _gen_decoders(cls: type, fields: list[_Field], make: Callable[[dict[str, Any]], Any]) -> tuple[Builder, Decoder]:
+def _gen_decoders(
+    cls: type, fields: list[_Field], make: Callable[[dict[str, Any]], Any]
+) -> tuple[Builder, Decoder, FrameDecoder | None]:
     plan: Plan = [(f.name, f.dec, f.required, f.default, f.factory) for f in fields]
     make_direct = not (hasattr(cls, "__post_init__") or hasattr(cls, "__slots__"))
     ns: dict[str, Any] = {
@@ -646,9 +652,39 @@ def _gen_decoders(cls: type, fields: list[_Field], make: Callable[[dict[str, Any
     build = ["def build(v, lim, first):", *new, "    o.update(first)", "    g = v.get", "    try:", *body, *catch, done]
     dec = ["def dec(v, lim):", "    if type(v) is not dict:", "        raise bad('a map', v)", *new]
     dec += ["    g = v.get", "    try:", *body, *catch, done]
-    src = "\n".join([*build, "", *dec, ""])
+    frame = _gen_frame_prologue(cls, ns) if make_direct and issubclass(cls, Frame) else []
+    if frame:
+        frame += [*new, "    o['header'] = hdr", "    g = v.get", "    try:", *body, *catch, done]
+    src = "\n".join([*build, "", *dec, "", *frame, ""])
     exec(compile(src, f"<sarw codec {cls.__qualname__}>", "exec"), ns)
-    return ns["build"], ns["dec"]
+    return ns["build"], ns["dec"], ns.get("frame")
+
+
+def _gen_frame_prologue(cls: type[Frame], ns: dict[str, Any]) -> list[str]:
+    """The start of ``frame(v, h, lim, slow)``: the whole frame's decoder given its
+    header map ``h`` (schema already looked up). The common case (this major,
+    plain header values) is checked inline; anything else goes to
+    ``slow(v, lim)``, the step-by-step decoder that converts or names the error."""
+    ns["MAJOR"] = cls.VERSION[0]
+    ns["Header"] = Header
+    lines = [
+        "def frame(v, h, lim, slow):",
+        "    ver = h.get('version')",
+        "    if not ((type(ver) is tuple or type(ver) is list) and len(ver) == 2 and type(ver[0]) is int"
+        " and type(ver[1]) is int and ver[0] == MAJOR):",
+        "        return slow(v, lim)",
+        "    hdr = new(Header)",
+        "    ho = hdr.__dict__",
+    ]
+    for i, f in enumerate(struct_codec(Header).fields):
+        inline = _INLINE.get(f.dec)
+        if inline is None or f.required:
+            return []  # a header field without a fast check: frames take the slow path only
+        ns[f"hdefault{i}"] = f.default if f.factory is None else f.factory
+        default = f"hdefault{i}" if f.factory is None else f"hdefault{i}()"
+        lines += [f"    x = h.get({f.name!r}, M)", "    if x is M:", f"        x = {default}"]
+        lines += [f"    elif not ({inline}):", "        return slow(v, lim)", f"    ho[{f.name!r}] = x"]
+    return lines
 
 
 def _gen_encoder(cls: type, fields: list[_Field]) -> Encoder:

@@ -409,3 +409,19 @@ def test_mesh_faces_accept_both_index_dtypes() -> None:
     obj["faces"]["dtype"] = "<i4"
     assert decode(packed(obj)).faces.dtype == np.dtype("<i4")  # type: ignore[attr-defined]
     assert isinstance(EX["vpt_regions"], VptRegions)
+
+
+def test_header_values_converted_or_defaulted_on_every_path() -> None:
+    """The fast frame decoder and the step-by-step one agree (ints as floats,
+    absent header fields as defaults, errors named the same)."""
+    obj = plain("head_pose")
+    obj["header"]["stamp"] = 5  # an int: converted on the slow path
+    del obj["header"]["source"]
+    frame = decode(packed(obj))
+    assert frame.header.stamp == 5.0 and type(frame.header.stamp) is float and frame.header.source == ""
+    obj["header"]["seq"] = -1
+    assert decode(packed(obj)).header.seq == -1
+    obj["header"]["seq"] = 2**64
+    with pytest.raises(ValidationError) as info:
+        from_json(json.dumps({**obj, "header": {**obj["header"]}}))
+    assert info.value.field == "header.seq"
