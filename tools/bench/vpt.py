@@ -440,10 +440,24 @@ def _ready(hz: Harness, workers: set[str]) -> Callable[[], bool]:
     return pred
 
 
+def cpu_seconds(pids: list[int]) -> float:
+    """User + system CPU seconds of processes, from /proc (Linux)."""
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
 def bench_speedup() -> None:
     humans = [f"p{i}" for i in range(8)]
     params = {"objects_hz": 10.0, "regions_hz": 10.0, "stale_s": 5.0}
-    rates = {}
+    rates: dict[int, float] = {}
+    cpu: dict[int, float] = {}
     for n in (1, 2):
         hz = Harness(f"vs{n}", humans)
         try:
@@ -454,9 +468,12 @@ def bench_speedup() -> None:
                 emit("vpt_workers_speedup", float("nan"), "x", error=f"{n} workers never served every human")
                 return
             hz.run(2.0)  # warm: meshes built, models loaded
-            r0, t0 = hz.regions, time.monotonic()
+            pids = [p.pid for p in hz.procs.values()]
+            r0, t0, c0 = hz.regions, time.monotonic(), cpu_seconds(pids)
             hz.run(8.0)
-            rates[n] = (hz.regions - r0) / (time.monotonic() - t0)
+            wall = time.monotonic() - t0
+            rates[n] = (hz.regions - r0) / wall
+            cpu[n] = (cpu_seconds(pids) - c0) / wall
         finally:
             hz.close()
     emit(
@@ -467,7 +484,11 @@ def bench_speedup() -> None:
         value_rate=round(rates[2], 1),
         rate_unit="region maps/s",
         target=1.7,
-        note="2 cores shared with other work: noisy",
+        cores_used_1=round(cpu[1], 2),
+        cores_used_2=round(cpu[2], 2),
+        maps_per_cpu_s_1=round(rates[1] / max(cpu[1], 1e-9), 1),
+        maps_per_cpu_s_2=round(rates[2] / max(cpu[2], 1e-9), 1),
+        note="cores_used: worker CPU seconds per wall second; on a shared machine the speedup is bounded by it",
     )
 
 
