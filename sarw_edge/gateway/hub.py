@@ -90,6 +90,8 @@ class ClientClosed:
     client: int
 
 
+_ROSAPI = ("/rosapi/topics", "/rosapi/topic_type", "/rosapi/services", "/rosapi/get_time")
+
 Event = ClientPublished | ClientSubscribed | ServiceRequested | ClientError | ClientClosed
 
 
@@ -120,7 +122,13 @@ class Hub:
         rule: Callable[[str], TopicRule] | None = None,
         workspace_service: Callable[[str], bool] | None = None,
         cbor: bool = True,
+        rosapi: bool = True,
     ) -> None:
+        self.rosapi = rosapi
+        #: topics the workspace serves (mapped topics), reported by ``/rosapi/topics``
+        self.known_topics: dict[str, str] = {}
+        #: services the workspace answers, reported by ``/rosapi/services``
+        self.known_services: list[str] = []
         self.queue_limit = queue_limit
         self.max_message_bytes = max_message_bytes
         self._rule_fn = rule or (lambda topic: PASS_THROUGH)
@@ -367,6 +375,9 @@ class Hub:
             self._calls[rid] = _Call(c.id, op.id, op.service, provider[0], deadline, op.fragment_size, op.compression)
             req = {"op": "call_service", "id": rid, "service": op.service, "args": op.args}
             self.clients[provider[0]].push(dumps(req))
+        elif self.rosapi and op.service in _ROSAPI:
+            call = _Call(c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression)
+            self._respond(call, True, self._rosapi(op.service, op.args, now))
         elif self._workspace_service(op.service):
             n = next(self._call_ids)
             self._ws_calls[n] = _Call(c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression)
@@ -377,6 +388,21 @@ class Hub:
                 False,
                 f"Service {op.service} does not exist",
             )
+
+    def _rosapi(self, name: str, args: Any, now: float) -> dict[str, Any]:
+        """The few ``rosapi`` services clients call on connect (roslibpy's and
+        roslibjs' ``getTopics``, ``getServices``, ``getTopicType``, ``getTime``)."""
+        topics = {**self.known_topics, **{t: "" for t in self.subscribers}, **self.topic_types}
+        if name == "/rosapi/topics":
+            names = sorted(topics)
+            return {"topics": names, "types": [topics[t] for t in names]}
+        if name == "/rosapi/topic_type":
+            topic = args.get("topic", "") if isinstance(args, dict) else ""
+            return {"type": topics.get(topic, "")}
+        if name == "/rosapi/services":
+            return {"services": sorted({*self.services, *self.known_services, *_ROSAPI})}
+        secs = int(now)
+        return {"time": {"secs": secs, "nsecs": int((now - secs) * 1e9)}}
 
     def _service_response(self, c: ClientSession, op: ops.ServiceResponse) -> None:
         rid = str(op.id) if op.id is not None else ""

@@ -158,6 +158,11 @@ class WebSocketServer:
         self._thread.start()
         if not self._started.wait(timeout):
             raise GatewayError(f"websocket server on {self.config.host}:{self.config.port}: did not start")
+        if isinstance(self._error, OSError):  # port in use, host not local: the device file's to fix
+            raise ConfigError(
+                f"params.port: cannot listen on {self.config.host}:{self.config.port}: {self._error}",
+                field="params.port",
+            ) from self._error
         if self._error is not None:
             raise GatewayError(
                 f"websocket server on {self.config.host}:{self.config.port}: {self._error}", field="port"

@@ -93,6 +93,8 @@ class Gateway(Node[GatewayParams]):
             rule=self.mapping.rule,
             workspace_service=services.__contains__,
         )
+        self.hub.known_topics = {r.template: r.type for r in self.mapping.routes if not r.per_hologram}
+        self.hub.known_services = sorted(services)
         self.holds = hd.Holds(p.release_after_s, p.retry_after_s, p.claim_timeout_s)
         self.states: dict[str, HologramState] = {}
         self.T_holo_map: dict[str, NDArray[np.float64]] = {}

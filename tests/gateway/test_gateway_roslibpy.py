@@ -294,3 +294,16 @@ def test_pings_close_a_half_open_connection() -> None:
             assert wait_until(lambda: len(node.hub.clients) == 0, timeout=15)
         finally:
             s.close()
+
+
+def test_rosapi_topics_and_services_for_roslibpy(gw: Gateway) -> None:
+    ros = ros_client(gw.port)
+    try:
+        roslibpy.Topic(ros, "/rosapi_probe", "std_msgs/String").subscribe(lambda m: None)
+        assert wait_until(lambda: gw.hub.has_subscribers("/rosapi_probe"))
+        topics = ros.get_topics()
+        assert "/rosapi_probe" in topics and "/alice/head" not in topics  # this gateway has no headsets
+        assert "/sarw/claim" in ros.get_services()
+        assert ros.get_topic_type("/rosapi_probe") == "std_msgs/String"
+    finally:
+        ros.close()
