@@ -12,7 +12,8 @@ fields are ignored (forward compatible); an unknown schema or major version is
 refused; a newer minor version decodes. Every decode error is a
 :class:`~sarw_edge.errors.ProtocolError` naming the field, the expected and the
 actual (``protocols/SPEC.md`` lists the rules). The per-type codecs live in
-:mod:`sarw_edge.protocol.fieldcodec`.
+:mod:`sarw_edge.protocol.fieldcodec` (leaves) and
+:mod:`sarw_edge.protocol.structcodec` (generated struct and frame codecs).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ import msgpack
 
 from sarw_edge.errors import DecodeError, ProtocolError, ValidationError, VersionError
 from sarw_edge.protocol.fieldcodec import (
-    _STRUCTS,
     DEFAULT_LIMITS,
     INT_MAX,
     INT_MIN,
@@ -32,12 +32,11 @@ from sarw_edge.protocol.fieldcodec import (
     MSGPACK,
     PLAIN,
     Limits,
-    Struct,
-    _show,
-    _within,
-    struct_codec,
+    show,
+    within,
 )
 from sarw_edge.protocol.frames import REGISTRY, Frame, Header
+from sarw_edge.protocol.structcodec import STRUCTS, Struct, struct_codec
 
 __all__ = [
     "DEFAULT_LIMITS",
@@ -62,7 +61,7 @@ _HEADER = struct_codec(Header)
 
 
 def _plain(frame: Frame, mode: int) -> dict[str, Any]:
-    st = _STRUCTS.get(type(frame)) or struct_codec(type(frame))
+    st = STRUCTS.get(type(frame)) or struct_codec(type(frame))
     return cast(dict[str, Any], st.enc(frame, mode))
 
 
@@ -74,10 +73,10 @@ def to_plain(frame: Frame, *, as_json: bool = False) -> dict[str, Any]:
 
 def _header(v: Any, lim: Limits, expected: type[Frame] | None) -> tuple[type[Frame], Header]:
     if type(v) is not dict:
-        raise ValidationError("header", "a map", _show(v), cause="invalid:header")
+        raise ValidationError("header", "a map", show(v), cause="invalid:header")
     schema = v.get("schema")
     if type(schema) is not str:
-        raise ValidationError("header.schema", "a schema name", _show(schema), cause="invalid:header.schema")
+        raise ValidationError("header.schema", "a schema name", show(schema), cause="invalid:header.schema")
     cls = REGISTRY.get(schema)
     if cls is None:
         raise VersionError(
@@ -95,7 +94,7 @@ def _header(v: Any, lim: Limits, expected: type[Frame] | None) -> tuple[type[Fra
         or type(version[1]) is not int
     ):
         raise ValidationError(
-            "header.version", "[major, minor] integers", _show(version), cause="invalid:header.version"
+            "header.version", "[major, minor] integers", show(version), cause="invalid:header.version"
         )
     if version[0] != cls.VERSION[0]:
         raise VersionError(
@@ -107,7 +106,7 @@ def _header(v: Any, lim: Limits, expected: type[Frame] | None) -> tuple[type[Fra
     try:
         hdr = _HEADER.dec(v, lim)
     except ValidationError as err:
-        raise _within(err, "header") from None
+        raise within(err, "header") from None
     return cls, cast(Header, hdr)
 
 
@@ -118,7 +117,7 @@ _BY_SCHEMA: dict[str, Struct] = {}
 def from_plain(obj: Any, expected: type[F] | None = None, limits: Limits = DEFAULT_LIMITS) -> F:
     """Validate plain values (from msgpack or canonical JSON) into a frame."""
     if type(obj) is not dict:
-        raise DecodeError(f"payload: expected a frame (a map), got {_show(obj)}", field="payload", cause="not_a_map")
+        raise DecodeError(f"payload: expected a frame (a map), got {show(obj)}", field="payload", cause="not_a_map")
     h = obj.get("header")
     if type(h) is dict:
         schema = h.get("schema")
@@ -134,7 +133,7 @@ def from_plain(obj: Any, expected: type[F] | None = None, limits: Limits = DEFAU
 def _from_plain_slow(obj: dict[str, Any], limits: Limits, expected: type[F] | None = None) -> F:
     """Step by step: the header (naming any error), then the fields."""
     cls, hdr = _header(obj.get("header"), limits, expected)
-    st = _STRUCTS.get(cls) or struct_codec(cls)
+    st = STRUCTS.get(cls) or struct_codec(cls)
     return cast(F, st.build(obj, limits, {"header": hdr}))
 
 
@@ -150,7 +149,7 @@ _PACKER = msgpack.Packer(use_bin_type=True, autoreset=True)
 
 def encode(frame: Frame) -> bytes:
     """Frame -> msgpack bytes (map keys in declaration order, header first)."""
-    st = _STRUCTS.get(type(frame)) or struct_codec(type(frame))
+    st = STRUCTS.get(type(frame)) or struct_codec(type(frame))
     return cast(bytes, _PACKER.pack(st.enc(frame, MSGPACK)))
 
 

@@ -29,8 +29,9 @@ from typing import Any
 
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import DEFAULT_LIMITS, ENCODING_PREFIX, INT_MAX, INT_MIN, to_json
-from sarw_edge.protocol.fieldcodec import JSON, QUAT_EXACT, codec_for
+from sarw_edge.protocol.fieldcodec import JSON, QUAT_EXACT
 from sarw_edge.protocol.frames import REGISTRY, Frame, Header, RegionCode
+from sarw_edge.protocol.structcodec import codec_for
 from sarw_edge.protocol.types import ArraySpec, QuatSpec
 
 SCHEMA_FORMAT = 1
