@@ -58,6 +58,11 @@ F = TypeVar("F", bound=Frame)
 ENCODING_PREFIX = "application/msgpack"
 
 _HEADER = struct_codec(Header)
+# Compile every frame known now, at import: a codec compiled lazily could be
+# seen half-made by a second thread (Zenoh calls back on several). A frame
+# class registered later compiles on first use.
+for _cls in list(REGISTRY.values()):
+    struct_codec(_cls)
 
 
 def _plain(frame: Frame, mode: int) -> dict[str, Any]:

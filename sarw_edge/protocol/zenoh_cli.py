@@ -55,7 +55,7 @@ def encode(key: Any, text: str) -> bytes:
     frame is validated and checked against the key; bad input raises a
     :class:`~sarw_edge.errors.ProtocolError` naming the field.
     """
-    key = str(key)
+    key = str(key).split("?", 1)[0]  # `zenoh get -s SELECTOR -v JSON` hands the selector
     try:
         obj = json.loads(text)
     except (ValueError, RecursionError) as err:

@@ -56,6 +56,7 @@ def test_encode_validates_and_checks_the_key() -> None:
     short = '{"robot_id": "bot1", "pose": {"position": [1, 2, 3], "orientation": [0, 0, 0, 1]}}'
     got = decode(zenoh_cli.encode("sarw/lab/robot/bot1/pose", short))
     assert isinstance(got, RobotPose) and got.pose.position == (1.0, 2.0, 3.0)
+    assert zenoh_cli.encode("sarw/lab/robot/bot1/pose?x=1", to_json(frame)) == encode(frame)  # a get's selector
     with pytest.raises(ValidationError, match="robot_id"):
         zenoh_cli.encode("sarw/lab/robot/bot2/pose", to_json(frame))
     with pytest.raises(ValidationError, match=r"pose\.orientation"):
