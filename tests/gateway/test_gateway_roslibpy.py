@@ -125,10 +125,18 @@ async def _raw(port: int, frames: list[str | bytes], expect: int, path: str = "/
 
 def test_json_in_binary_frames_as_ros_sharp_sends_it(gw: Gateway) -> None:
     sub = json.dumps({"topic": "/ros_sharp", "type": "std_msgs/String", "op": "subscribe", "id": "/ros_sharp:1"})
-    pub = json.dumps({"topic": "/ros_sharp", "msg": {"data": "ñ"}, "op": "publish", "id": None})
-    (reply,) = asyncio.run(_raw(gw.port, [sub.encode("ascii"), pub.encode()], 1))
+    pub = json.dumps({"topic": "/ros_sharp", "msg": {"data": "ñ" + "z" * 3000}, "op": "publish", "id": None})
+
+    async def go() -> Any:
+        async with connect(f"ws://127.0.0.1:{gw.port}", compression=None) as ws:
+            await ws.send(sub.encode("ascii"))  # a binary frame
+            data = pub.encode("ascii")  # ROS# writes ASCII, in 1024-byte chunks of one message
+            await ws.send([data[i : i + 1024] for i in range(0, len(data), 1024)])
+            return await asyncio.wait_for(ws.recv(), 10)
+
+    reply = asyncio.run(go())
     assert isinstance(reply, str) and reply.isascii()
-    assert json.loads(reply) == {"op": "publish", "topic": "/ros_sharp", "msg": {"data": "ñ"}}
+    assert json.loads(reply) == {"op": "publish", "topic": "/ros_sharp", "msg": {"data": "ñ" + "z" * 3000}}
 
 
 def test_a_large_message_in_fragments_both_ways(gw: Gateway) -> None:
@@ -307,3 +315,46 @@ def test_rosapi_topics_and_services_for_roslibpy(gw: Gateway) -> None:
         assert ros.get_topic_type("/rosapi_probe") == "std_msgs/String"
     finally:
         ros.close()
+
+
+def test_a_slow_client_is_bounded_and_does_not_hold_up_the_others() -> None:
+    import base64
+    import os
+    import socket
+
+    with running_gateway({"queue_limit": 8}) as node:
+        s = socket.create_connection(("127.0.0.1", node.port))
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        try:
+            key = base64.b64encode(os.urandom(16)).decode()
+            s.sendall(
+                (
+                    f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                    f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+                ).encode()
+            )
+            s.recv(4096)
+            # a masked client frame: subscribe, then never read again
+            payload = json.dumps({"op": "subscribe", "topic": "/flood"}).encode()
+            mask = os.urandom(4)
+            s.sendall(bytes([0x81, 0x80 | len(payload)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
+            assert wait_until(lambda: node.hub.has_subscribers("/flood"))
+
+            async def flood() -> int:
+                async with connect(f"ws://127.0.0.1:{node.port}", compression=None, max_size=None) as ws:
+                    await ws.send(json.dumps({"op": "subscribe", "topic": "/flood"}))
+                    await asyncio.sleep(0.2)
+                    blob = "q" * 200_000
+                    for i in range(150):  # 30 MB: far more than the slow client's socket holds
+                        await ws.send(json.dumps({"op": "publish", "topic": "/flood", "msg": {"data": blob, "i": i}}))
+                    while True:  # its own queue may drop the oldest too, never the newest
+                        m = json.loads(await asyncio.wait_for(ws.recv(), 20))
+                        if m["msg"]["i"] == 149:
+                            return int(m["msg"]["i"])
+
+            assert asyncio.run(flood()) == 149  # the last message reached the fast client
+            assert node.hub.dropped() > 0  # the slow one lost the oldest instead of growing memory
+            slow = next(c for c in node.hub.clients.values() if c.dropped)
+            assert len(slow.outbox) <= 8
+        finally:
+            s.close()
