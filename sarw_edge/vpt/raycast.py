@@ -55,6 +55,12 @@ class RayCaster(Protocol):
         lies on the segment, closer to the origin than ``|target - origin| - margin``."""
         ...
 
+    def occluded_rays(self, origins: ArrayLike, directions: ArrayLike, limits: ArrayLike) -> BoolArray:
+        """``directions`` (n, 3) unit, ``limits`` (n,) -> (n,) whether a surface lies
+        along each ray closer than its limit (rays with ``limit <= 0`` are free).
+        For callers that already hold the directions (the region map)."""
+        ...
+
 
 def embree_available() -> bool:
     return importlib.util.find_spec("embreex") is not None
@@ -131,18 +137,27 @@ class EmbreeCaster:
     def occluded(self, origins: ArrayLike, targets: ArrayLike, margin: float = 0.0) -> BoolArray:
         # float32 throughout: what Embree takes, and half the memory traffic
         t = np.asarray(targets, dtype=np.float32).reshape(-1, 3)
-        o = np.ascontiguousarray(np.broadcast_to(np.asarray(origins, dtype=np.float32), t.shape))
+        o = np.broadcast_to(np.asarray(origins, dtype=np.float32), t.shape)
         d = t - o
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
-        limit = length - np.float32(margin)
-        out = np.zeros(len(o), dtype=bool)
+        d /= np.where(length > 0.0, length, np.float32(1.0))[:, None]
+        return self.occluded_rays(o, d, length - np.float32(margin))
+
+    def occluded_rays(self, origins: ArrayLike, directions: ArrayLike, limits: ArrayLike) -> BoolArray:
+        d = np.asarray(directions, dtype=np.float32).reshape(-1, 3)
+        o = np.asarray(origins, dtype=np.float32)
+        limit = np.asarray(limits, dtype=np.float32).reshape(-1)
+        out = np.zeros(len(d), dtype=bool)
         live = limit > 0.0
         if self._scene is None or not live.any():
             return out
-        d /= np.where(length > 0.0, length, np.float32(1.0))[:, None]
+        if o.ndim == 1:
+            o = np.broadcast_to(o, d.shape)
         if not live.all():
             o, d, limit = o[live], d[live], limit[live]
-        r = self._scene.run(o, np.ascontiguousarray(d), dists=np.ascontiguousarray(limit), query="OCCLUDED")
+        r = self._scene.run(
+            np.ascontiguousarray(o), np.ascontiguousarray(d), dists=np.ascontiguousarray(limit), query="OCCLUDED"
+        )
         # embreex answers the hit geometry's id (0) when blocked, -1 when free
         out[live] = np.asarray(r) >= 0
         return out
@@ -200,7 +215,11 @@ class NumpyCaster:
 
     def occluded(self, origins: ArrayLike, targets: ArrayLike, margin: float = 0.0) -> BoolArray:
         o, d, length = _segments(origins, targets)
-        limit = length - margin
+        return self.occluded_rays(o, d, length - margin)
+
+    def occluded_rays(self, origins: ArrayLike, directions: ArrayLike, limits: ArrayLike) -> BoolArray:
+        o, d = _rays(origins, directions)
+        limit = np.asarray(limits, dtype=np.float64).reshape(-1)
         live = limit > 0.0
         out = np.zeros(len(o), dtype=bool)
         if live.any():

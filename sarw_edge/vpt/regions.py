@@ -250,26 +250,32 @@ class RegionMap:
 
     def _cast_static(self, eye: FloatArray) -> None:
         self._eye = eye
-        c = self._cand_centers
-        if self.scene.is_empty or len(c) == 0:
-            self._static_vis = np.zeros(len(c), dtype=bool)
+        d = (self._cand_centers - eye).astype(np.float32)
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        d /= np.where(length > 0.0, length, np.float32(1.0))[:, None]
+        self._dirs, self._lengths = d, length
+        if self.scene.is_empty or len(d) == 0:
+            self._static_vis = np.zeros(len(d), dtype=bool)
         else:
-            self._static_vis = ~self.scene.caster.occluded(eye, c, self.params.margin)
+            limits = length - np.float32(self.params.margin)
+            self._static_vis = ~self.scene.caster.occluded_rays(eye.astype(np.float32), d, limits)
 
     def _cast_holograms(self) -> None:
         assert self._eye is not None
-        eye = self._eye
         vis = self._static_vis.copy()
         idx = np.flatnonzero(vis)
         if self._holograms and len(idx):
-            vis[idx] = ~holograms_block(eye, self._cand_centers[idx], self._holograms, self.params.margin)
+            rays = (self._dirs[idx], self._lengths[idx])
+            blocked = holograms_block(
+                self._eye, self._cand_centers[idx], self._holograms, self.params.margin, rays=rays
+            )
+            vis[idx] = ~blocked
         self._holo_dirty = False
         base = self._static_base.copy()
         base[self._cand] = np.where(vis, RegionCode.TRANSITION, RegionCode.BLOCKED)
         self._base = base
         self._vis_idx = self._cand[vis]
-        d = self._cand_centers[vis] - eye
-        self._vis_dirs = d.astype(np.float32)
+        self._vis_dirs = self._dirs[vis]
 
 
 def full_regions(

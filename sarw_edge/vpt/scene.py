@@ -222,10 +222,13 @@ def holograms_block(
     holograms: Sequence[VptHologram],
     margin: float = 0.0,
     owner: NDArray[np.int64] | None = None,
+    rays: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
 ) -> BoolArray:
     """Whether a hologram lies on each segment from ``eye`` (3,) to ``targets``
     (n, 3) -> (n,) bool. ``owner[i]`` (index into ``holograms``, or -1) names a
-    hologram that target ``i`` is on, which does not block it.
+    hologram that target ``i`` is on, which does not block it. ``rays``: the
+    unit float32 directions (n, 3) and lengths (n,) from the eye to the
+    targets, when the caller has them.
 
     A cheap float32 cone test (direction within the sphere's angular radius,
     segment long enough to reach it) picks the candidates of each hologram;
@@ -236,9 +239,14 @@ def holograms_block(
     out = np.zeros(len(tg), dtype=bool)
     if not holograms or len(tg) == 0:
         return out
-    d = (tg - e).astype(np.float32)
-    length = np.sqrt(np.einsum("ij,ij->i", d, d))
-    dirs = d / np.where(length > 0.0, length, np.float32(1.0))[:, None]
+    dirs: NDArray[np.float32]
+    length: NDArray[np.float32]
+    if rays is None:
+        d = (tg - e).astype(np.float32)
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        dirs = (d / np.where(length > 0.0, length, np.float32(1.0))[:, None]).astype(np.float32, copy=False)
+    else:
+        dirs, length = rays
     centers = np.stack([h.center for h in holograms])
     radii = np.array([h.radius for h in holograms])
     w = centers - e
