@@ -6,10 +6,12 @@ robot's registered depth image sees a real surface in front.
 Each sample covers a square of ``2 r + 1`` pixels, ``r`` from its footprint
 ``fx * spacing / z`` (so a near hologram has no holes and a far one costs
 little); all samples of all holograms and all their splat offsets are
-candidates; a candidate survives the depth test when the real depth there is
-missing or not nearer than ``z - depth_tolerance``; the nearest surviving
-candidate of each pixel wins (``np.minimum.at`` on the z-buffer). Loops run
-over splat offsets (at most ``(2 max_radius + 1)^2``), never over points.
+candidates; the nearest candidate of each pixel wins (``np.minimum.at`` on a
+z-buffer of 64-bit keys, depth bits above the sample's index, so the winner
+is read from the buffer itself), and is then hidden when the real depth there is known and
+nearer than ``z - depth_tolerance`` (testing the nearest candidate is testing
+them all). Loops run over splat offsets (at most ``(2 max_radius + 1)^2``),
+never over points.
 """
 
 from __future__ import annotations
@@ -59,8 +61,9 @@ def _stack(
         )
     pts = np.concatenate([p.points_in_camera() for p in placed])
     cols = np.concatenate([p.samples.colors for p in placed])
-    labels = np.concatenate([np.full(len(p.samples), i, np.uint16) for i, p in enumerate(placed, start=1)])
-    spacing = np.concatenate([np.full(len(p.samples), p.samples.spacing, np.float32) for p in placed])
+    sizes = [len(p.samples) for p in placed]
+    labels = np.repeat(np.arange(1, len(placed) + 1, dtype=np.uint16), sizes)
+    spacing = np.repeat(np.array([p.samples.spacing for p in placed], np.float32), sizes)
     return pts, cols, labels, spacing
 
 
@@ -85,45 +88,65 @@ def project_holograms(
     labels = np.zeros((h, w), np.uint16)
     drawn = np.zeros(len(placed) + 1, np.int64)
     pts, cols, labs, spacing = _stack(placed)
-    front = pts[:, 2] > params.near
+    z32 = pts[:, 2]
+    front = z32 > params.near
     if not front.any():
         return AugmentedImage(out, labels, [p.hologram_id for p in placed], drawn[1:])
-    pts, cols, labs, spacing = pts[front], cols[front], labs[front], spacing[front]
-    uv, z = camera.project(pts)
-    ui = np.floor(uv[:, 0] + 0.5).astype(np.int64)
-    vi = np.floor(uv[:, 1] + 0.5).astype(np.int64)
-    z32 = z.astype(np.float32)
-    foot = camera.fx * spacing / z32
+    uv, _ = camera.project(pts)
+    uv = np.nan_to_num(uv, nan=-1e6, posinf=-1e6, neginf=-1e6)
+    ui = np.floor(np.clip(uv[:, 0], -1e6, 1e6) + 0.5).astype(np.int64)
+    vi = np.floor(np.clip(uv[:, 1], -1e6, 1e6) + 0.5).astype(np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        foot = np.where(front, camera.fx * spacing / z32, 0.0)
     radius = np.clip(np.ceil((params.coverage * foot - 1.0) / 2.0), 0, params.max_radius).astype(np.int64)
-    # drop samples whose whole splat is off the image
-    on = (ui + radius >= 0) & (ui - radius < w) & (vi + radius >= 0) & (vi - radius < h)
-    ui, vi, z32, cols, labs, radius = ui[on], vi[on], z32[on], cols[on], labs[on], radius[on]
-    cand_pix: list[NDArray[np.int64]] = []
-    cand_idx: list[NDArray[np.int64]] = []
-    rmax = int(radius.max()) if radius.size else 0
+    # keep samples in front whose splat touches the image, largest splats
+    # first (so "radius >= r" is a prefix); a padded z-buffer (pad 2 *
+    # max_radius) then takes every candidate without bounds checks
+    on = front & (ui + radius >= 0) & (ui - radius < w) & (vi + radius >= 0) & (vi - radius < h)
+    sel = np.flatnonzero(on)
+    if sel.size == 0:
+        return AugmentedImage(out, labels, [p.hologram_id for p in placed], drawn[1:])
+    order = sel[np.argsort(-radius[sel], kind="stable")]
+    radius = radius[order]
+    zo = z32[order]
+    pad = 2 * params.max_radius
+    wp, hp = w + 2 * pad, h + 2 * pad
+    base = ((vi[order] + pad) * wp + (ui[order] + pad)).astype(np.int32)
+    n_at_least = np.searchsorted(-radius, -np.arange(params.max_radius + 1), side="right")
+    rmax = int(radius[0])
+    # z-buffer of keys (z's float bits above the sample's position in the
+    # order): the minimum key is the nearest sample, and names it
+    key = (zo.astype(np.float32).view(np.uint32).astype(np.uint64) << np.uint64(32)) | np.arange(
+        radius.size, dtype=np.uint64
+    )
+    pieces_pix: list[NDArray[np.int32]] = []
+    pieces_key: list[NDArray[np.uint64]] = []
     for dy in range(-rmax, rmax + 1):  # a loop over splat offsets, vectorised over samples
         for dx in range(-rmax, rmax + 1):
-            r_need = max(abs(dx), abs(dy))
-            sel = np.flatnonzero(radius >= r_need) if r_need else np.arange(radius.size)
-            u = ui[sel] + dx
-            v = vi[sel] + dy
-            ok = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-            cand_pix.append(v[ok] * w + u[ok])
-            cand_idx.append(sel[ok])
-    pix = np.concatenate(cand_pix) if cand_pix else np.zeros(0, np.int64)
-    idx = np.concatenate(cand_idx) if cand_idx else np.zeros(0, np.int64)
-    zc = z32[idx]
+            k = int(n_at_least[max(abs(dx), abs(dy))])
+            pieces_pix.append(base[:k] + np.int32(dy * wp + dx))
+            pieces_key.append(key[:k])
+    empty = np.iinfo(np.uint64).max
+    zbuf = np.full(hp * wp, empty, np.uint64)
+    np.minimum.at(zbuf, np.concatenate(pieces_pix), np.concatenate(pieces_key))
+    pix = np.flatnonzero(zbuf != empty)
+    idx = order[(zbuf[pix] & np.uint64(0xFFFFFFFF)).astype(np.int64)]  # indices into pts, cols, labs
+    # back to image pixels; off-image candidates go
+    pv, pu = np.divmod(pix, wp)
+    pv -= pad
+    pu -= pad
+    inside = (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
+    flat = (pv[inside] * w + pu[inside]).astype(np.int64)
+    idx = idx[inside]
     if depth_m is not None:
-        real = depth_m.reshape(-1)[pix]
-        visible = ~(np.isfinite(real) & (real > 0.0) & (real < zc - params.depth_tolerance))
-        pix, idx, zc = pix[visible], idx[visible], zc[visible]
-    zbuf = np.full(h * w, np.inf, np.float32)
-    np.minimum.at(zbuf, pix, zc)
-    win = zbuf[pix] == zc
-    pix, idx = pix[win], idx[win]
+        # the depth test on the nearest candidate of each pixel is the test on
+        # all: a real surface in front of it is in front of the farther ones too
+        real = np.asarray(depth_m, dtype=np.float32).reshape(-1)[flat]
+        hidden = (real > 0.0) & (real < z32[idx] - np.float32(params.depth_tolerance))
+        flat, idx = flat[~hidden], idx[~hidden]
     c = cols[idx]
-    out.reshape(-1, 3)[pix] = c[:, ::-1] if bgr else c
-    flat_labels = labels.reshape(-1)
-    flat_labels[pix] = labs[idx]
-    drawn = np.bincount(flat_labels, minlength=len(placed) + 1).astype(np.int64)
+    out.reshape(-1, 3)[flat] = c[:, ::-1] if bgr else c
+    won = labs[idx]
+    labels.reshape(-1)[flat] = won
+    drawn = np.bincount(won, minlength=len(placed) + 1).astype(np.int64)
     return AugmentedImage(out, labels, [p.hologram_id for p in placed], drawn[1:])
