@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 from typing import Any
 
@@ -39,8 +38,12 @@ def test_round_trip(name: str) -> None:
 
 
 def _decode_only_protocol_errors(data: bytes) -> None:
-    with contextlib.suppress(ProtocolError):
+    """Decoding gives a frame or a ProtocolError, and never through the codec's
+    last-resort net (cause "malformed": a validator that crashed)."""
+    try:
         decode(data)
+    except ProtocolError as err:
+        assert err.cause != "malformed", f"a validator crashed: {err}"
 
 
 @protocol_settings()
@@ -104,7 +107,13 @@ def test_mutated_json_raises_only_protocol_error(name: str, data: st.DataObject)
         + data.draw(st.sampled_from(["", "1e999", "-", "null", "[]", "{}", '"x"', "9" * 30, "[[[[", "NaN", "true"]))
         + text[j:]
     )
-    with contextlib.suppress(ProtocolError):
+    try:
         from_json(bad)
-    with contextlib.suppress(ProtocolError, ValueError):
+    except ProtocolError as err:
+        assert err.cause != "malformed", f"a validator crashed: {err}"
+    try:
         from_plain(json.loads(bad))
+    except ValueError:  # not JSON at all
+        pass
+    except ProtocolError as err:
+        assert err.cause != "malformed", f"a validator crashed: {err}"
