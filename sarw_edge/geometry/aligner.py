@@ -23,6 +23,10 @@ Per robot frame (:meth:`Aligner.observe`):
    the only unaligned headset. Two humans standing still are never told apart
    by guessing: they wait until one moves.
 
+An aligned human that no sighting has matched for ``rebootstrap_after_s``
+takes part in the bootstrap again, under the same rules (a headset that
+relocalised its world); until a new hypothesis wins, the old alignment stays.
+
 While no robot sees a human, the last alignment is kept and the headset's own
 odometry carries on (:meth:`Aligner.head_in_map`); the confidence decays with
 the time since the last sighting.
@@ -57,6 +61,9 @@ class AlignerParams:
     track_keep_s: float = 15.0
     bootstrap_period_s: float = 0.25
     offset_search_period_s: float = 1.0  # full offset grid this often; else the neighbours of the last
+    #: an aligned human unmatched this long may be bootstrapped again (a headset
+    #: that relocalised its world no longer meets its predictions)
+    rebootstrap_after_s: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -267,9 +274,7 @@ class Aligner:
 
     def _bootstrap(self, now: float) -> None:
         p = self.params
-        waiting = [
-            hid for hid in sorted(self._humans) if self._humans[hid].estimate is None and len(self._humans[hid].track)
-        ]
+        waiting = [hid for hid in sorted(self._humans) if self._may_bootstrap(hid, now)]
         if not waiting or len(self._pool) < p.min_sightings:
             return
         for hid in waiting:
@@ -283,7 +288,14 @@ class Aligner:
             h.sightings = [self._pool[i] for i in inliers]
             taken = set(inliers)
             self._pool = [s for i, s in enumerate(self._pool) if i not in taken]
+            h.last_search = float("-inf")  # search every offset again
             self._refit(hid, now)
+
+    def _may_bootstrap(self, hid: str, now: float) -> bool:
+        h = self._humans[hid]
+        if not len(h.track):
+            return False
+        return h.estimate is None or now - h.estimate.last_seen > self.params.rebootstrap_after_s
 
     def _hypothesis(self, hid: str, sole: bool) -> list[int] | None:
         p = self.params

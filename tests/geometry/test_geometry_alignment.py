@@ -72,14 +72,19 @@ def _sightings(
 
 
 def _run(
-    humans: list[Human], robots: list[Robot], seconds: float, seed: int = 0, aligner: g.Aligner | None = None
+    humans: list[Human],
+    robots: list[Robot],
+    seconds: float,
+    seed: int = 0,
+    aligner: g.Aligner | None = None,
+    start: float = 0.0,
 ) -> tuple[g.Aligner, int, int]:
     rng = np.random.default_rng(seed)
     al = aligner or g.Aligner()
     swaps = matched = 0
-    t = 0.0
+    t = start
     dt_head, dt_robot = 1 / 60, 1 / 15
-    next_robot = 0.0
+    next_robot = start
     while t < seconds:
         for h in humans:
             al.add_headset(h.human_id, headset_stamp(t, rng), h.T_holo_head(t))
@@ -156,3 +161,18 @@ def test_one_still_human_is_aligned_from_face_yaw() -> None:
     d, ang = g.transform_error(est.T_map_holo, human.T_map_holo)
     # standing still, the yaw comes from noisy faces only: coarser, still usable
     assert d < 0.05 and np.degrees(ang) < 6.0
+
+
+def test_a_relocalised_headset_is_aligned_again() -> None:
+    humans = default_humans()
+    al, swaps, _ = _run(humans, default_robots(), 8.0)
+    assert swaps == 0
+    # alice's headset relocalises: its world jumps by 0.5 m and 20 degrees
+    humans[0].T_map_holo = humans[0].T_map_holo @ g.matrix_from_yaw(np.radians(20.0), (0.5, -0.2, 0.0))
+    al, swaps, _ = _run(humans, default_robots(), 20.0, seed=1, aligner=al, start=8.0)
+    assert swaps == 0
+    for h in humans:
+        est = al.alignment(h.human_id)
+        assert est is not None
+        d, ang = g.transform_error(est.T_map_holo, h.T_map_holo)
+        assert d < 0.02 and np.degrees(ang) < 1.0, (h.human_id, d, np.degrees(ang))
