@@ -26,6 +26,8 @@ nodes:
       port: 9090
       headsets:
         - human_id: alice          # ROS# standard components: ROS axes (default)
+          # token: alice-secret    # this headset's own token: its connection may
+          #                        # publish on /alice/... (and unmapped topics) only
         - human_id: bob
           axes: unity              # an app that sends raw Unity values
           time: ros2               # stamps as {sec, nanosec}

@@ -44,6 +44,8 @@ class TopicRule:
 
     relay_local: bool = True
     external: bool = True
+    #: the human whose mapped topic this is ("" for unmapped topics)
+    human: str = ""
 
 
 PASS_THROUGH = TopicRule()
@@ -270,8 +272,14 @@ class Hub:
     def _publish(self, c: ClientSession, op: ops.Publish, now: float) -> None:
         msg_json = dumps(op.msg)
         self.counters["published"] += 1
-        d = Delivery(op.topic, msg_json, op.msg)
         r = self.rule(op.topic)
+        if r.human and c.humans is not None and r.human not in c.humans:
+            raise ops.OpError(
+                f"field 'topic': {op.topic} is {r.human}'s; this connection's token speaks for {sorted(c.humans)}",
+                field="topic",
+                cause="gateway:forbidden",
+            )
+        d = Delivery(op.topic, msg_json, op.msg)
         if op.latch or op.topic in c.latching:
             self.latched[op.topic] = (c.id, d)
         if r.relay_local:

@@ -92,6 +92,9 @@ class HeadsetParams:
     time: TimeStyle = TimeStyle.ROS1
     #: ``frame_id`` of poses sent to this headset ("" = ``holo/<human_id>``)
     world_frame: str = ""
+    #: a token for this headset only: a connection holding it may publish on
+    #: this human's topics and on unmapped ones, not on another human's
+    token: str = ""
 
 
 DEFAULT_ROUTES: tuple[RouteParams, ...] = (
@@ -216,11 +219,12 @@ class Mapping:
         b = self.resolve(topic)
         if b is None:
             return PASS_THROUGH
+        h = b.route.human_id
         if b.route.role is Role.HOLOGRAMS:
-            return TopicRule(relay_local=False, external=True)
+            return TopicRule(relay_local=False, external=True, human=h)
         if b.route.role is Role.EVENTS:
-            return TopicRule(relay_local=True, external=False)
-        return TopicRule(relay_local=True, external=True)
+            return TopicRule(relay_local=True, external=False, human=h)
+        return TopicRule(relay_local=True, external=True, human=h)
 
     def of_role(self, role: Role, human_id: str | None = None) -> list[Route]:
         return [r for r in self.routes if r.role is role and (human_id is None or r.human_id == human_id)]

@@ -28,7 +28,8 @@ class GatewayParams:
     max_message_bytes: int = 10_000_000
     ping_interval_s: float = 5.0
     ping_timeout_s: float = 5.0
-    #: accepted tokens (``?token=`` or ``Authorization: Bearer``); none: open
+    #: accepted tokens (``?token=`` or ``Authorization: Bearer``), speaking for
+    #: any human; with headsets' own ``token`` they all are required; none: open
     tokens: list[str] = field(default_factory=list)
     tls_cert: str = ""
     tls_key: str = ""

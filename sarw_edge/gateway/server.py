@@ -56,6 +56,8 @@ class ServerConfig:
     ping_timeout_s: float = 5.0
     max_message_bytes: int = 10_000_000
     tokens: tuple[str, ...] = ()
+    #: token -> the human ids a connection holding it may speak for (none: any)
+    token_humans: tuple[tuple[str, frozenset[str]], ...] = ()
     tls_cert: str = ""
     tls_key: str = ""
     #: permessage-deflate (costs CPU per message; off by default)
@@ -65,12 +67,22 @@ class ServerConfig:
     close_timeout_s: float = 2.0
 
 
-def token_ok(path: str, authorization: str | None, tokens: tuple[str, ...]) -> bool:
-    """Whether the URL query's ``token`` or a Bearer header holds one of ``tokens``."""
+def matching_token(path: str, authorization: str | None, tokens: tuple[str, ...]) -> str | None:
+    """The one of ``tokens`` that the URL query's ``token`` or a Bearer header
+    holds (compared in constant time), or ``None``."""
     given: list[str] = urllib.parse.parse_qs(urllib.parse.urlsplit(path).query).get("token", [])
     if authorization and authorization.lower().startswith("bearer "):
         given.append(authorization[7:].strip())
-    return any(hmac.compare_digest(g.encode(), t.encode()) for g in given for t in tokens)
+    found = None
+    for t in tokens:
+        for g in given:
+            if hmac.compare_digest(g.encode(), t.encode()):
+                found = t
+    return found
+
+
+def token_ok(path: str, authorization: str | None, tokens: tuple[str, ...]) -> bool:
+    return matching_token(path, authorization, tokens) is not None
 
 
 def tls_context(cert: str, key: str) -> ssl.SSLContext:
@@ -258,6 +270,9 @@ class WebSocketServer:
     async def _handler(self, ws: ServerConnection) -> None:
         peer = str(ws.remote_address)
         client = self.hub.open_client(peer)
+        if self.config.tokens and ws.request is not None:
+            tok = matching_token(ws.request.path, ws.request.headers.get("Authorization"), self.config.tokens)
+            client.humans = dict(self.config.token_humans).get(tok or "")
         conn = _Conn(ws, client)
         self._conns[client.id] = conn
         writer = asyncio.create_task(self._writer(conn))

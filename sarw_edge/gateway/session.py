@@ -118,6 +118,9 @@ class ClientSession:
         self.closed = False
         #: a label the adapter may set (peer address), for logs
         self.peer = ""
+        #: the human ids whose mapped topics this client may publish on (None: any),
+        #: set by the adapter from the token the client authenticated with
+        self.humans: frozenset[str] | None = None
 
     # ------------------------------------------------------------------ adapter side
 

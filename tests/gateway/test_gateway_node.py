@@ -359,3 +359,24 @@ def test_tf_holograms_events_and_camera(world: Any) -> None:
     bus.inbox.drain()
     (img,) = images
     assert img.data == jpeg and img.format == "jpeg" and img.source_id == "alice"
+
+
+def test_a_unity_app_moves_a_hologram_in_its_own_axes(world: Any) -> None:
+    ls, gw = world
+    coord = ls.node("coord")
+    bus = ls.network.endpoint(WS, "probe")
+    T_map_holo = g.matrix_from_pose([0.0, 1.0, 0.0], g.quat_from_yaw(np.pi))
+    bus.publish(
+        keys.key(WS, "human.alignment", human_id="bob"),
+        Alignment(Header(frame_id="map"), "bob", g.pose_msg_from_matrix(T_map_holo), 0.9),
+    )
+    settle(ls)
+    c = runner(gw).connect()
+    q = g.quat_from_yaw(0.25)
+    p_u, q_u = g.position_unity_from_ros([1.0, 0.5, 0.9]), g.quat_unity_from_ros(q)
+    send(ls, gw, c, op="publish", topic="/bob/hologram/h1", msg=pose_stamped(tuple(p_u), tuple(q_u)))
+    st = coord.core.states()[0]
+    assert st.owner == "bob"
+    p_exp, q_exp = g.pose_from_matrix(T_map_holo @ g.matrix_from_pose([1.0, 0.5, 0.9], q))
+    np.testing.assert_allclose(st.pose.position, p_exp, atol=1e-5)
+    assert g.quat_angle(st.pose.orientation, q_exp) < 1e-5

@@ -358,3 +358,26 @@ def test_a_slow_client_is_bounded_and_does_not_hold_up_the_others() -> None:
             assert len(slow.outbox) <= 8
         finally:
             s.close()
+
+
+def test_a_headset_token_speaks_for_its_human_only() -> None:
+    from sarw_edge.bus.memory import MemoryNetwork
+    from sarw_edge.protocol import keys
+
+    net = MemoryNetwork()
+    probe = net.endpoint("test", "probe")
+    heads: list[Any] = []
+    probe.subscribe(keys.pattern("test", "human.head"), lambda k, f: heads.append(f.human_id))
+    params = {"headsets": [{"human_id": "alice", "token": "ta"}, {"human_id": "bob", "token": "tb"}]}
+    with running_gateway(params, network=net) as node:
+        pose = {"pose": {"position": {"x": 1.0}, "orientation": {"w": 1.0}}}
+        frames: list[str | bytes] = [
+            json.dumps({"op": "set_level", "level": "error"}),
+            json.dumps({"op": "publish", "topic": "/bob/head", "msg": pose, "id": "b"}),
+            json.dumps({"op": "publish", "topic": "/alice/head", "msg": pose}),
+        ]
+        (st,) = asyncio.run(_raw(node.port, frames, 1, "/?token=ta"))
+        assert json.loads(st)["id"] == "b" and "bob's" in json.loads(st)["msg"]
+        assert wait_until(lambda: probe.inbox.drain() >= 0 and heads == ["alice"])
+        with pytest.raises(InvalidStatus):
+            asyncio.run(_raw(node.port, [], 0, "/"))
