@@ -32,17 +32,21 @@ nodes:
         - {id: carrot, model: carrot, position: [-2.5, -2.8, 0.0], orientation: [0.0, 0.0, 0.258819, 0.965926]}
         - {id: tomato, model: tomato, position: [-3.1, -0.5, 2.0]}
         - {id: cabbage, model: cabbage, position: [2.2, 3.17, 0.0]}
-  # the robot laptop's nodes
+  # the robot laptop's nodes: alignment of the headset's world to map from the
+  # robot's sightings of the human's head, VPT, augmented clouds and images, the agent
+  - id: alignment
+    kind: alignment
+    params: {camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
   - id: vpt
     kind: vpt-worker
     replicas: 1
     params: {objects_hz: 5.0, regions_hz: 0.5, resolution: 0.2, samples: 32}
   - id: augment-cloud
     kind: augment-cloud
-    params: {robot_id: r1, sample_count: 512}
+    params: {robot_id: r1, sample_count: 512, camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
   - id: augment-image
     kind: augment-image
-    params: {robot_id: r1, sample_count: 1024}
+    params: {robot_id: r1, sample_count: 1024, camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
   - id: agent
     kind: robot-agent
     params: {robot_id: r1, map: paper-1h1r, rate_hz: 5.0, move_hz: 10.0, wait_for_start: true}
@@ -57,13 +61,20 @@ nodes:
   # the simulated devices: the human's headset and body, the robot's base and sensors
   - id: headset-h1
     kind: sim-headset
-    params: {human_id: h1, scenario: paper-1h1r, rate_hz: 10.0, publish_map: true}
+    params: {human_id: h1, scenario: paper-1h1r, rate_hz: 10.0, publish_map: false}
   - id: human-h1
     kind: sim-human
     params: {human_id: h1, scenario: paper-1h1r, rate_hz: 10.0}
   - id: base-r1
     kind: sim-robot
-    params: {robot_id: r1, scenario: paper-1h1r, rate_hz: 20.0, pose_hz: 10.0, camera_hz: 1.0, keypoints_hz: 5.0}
+    params:
+      robot_id: r1
+      scenario: paper-1h1r
+      rate_hz: 20.0
+      pose_hz: 10.0
+      camera_hz: 1.0
+      keypoints_hz: 5.0
+      camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]   # the Kinect tilted up 11.5 deg to see heads
   # the game: starts when the table holds every hologram, ends when all are on the table
   - id: referee
     kind: game-referee

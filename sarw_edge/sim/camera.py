@@ -108,15 +108,20 @@ def render(caster: RayCaster, model: CameraModel, T_map_cam: FloatArray, room_he
 def head_keypoints(T_map_head: FloatArray) -> dict[str, FloatArray]:
     """Eyes, nose and neck of a head at ``T_map_head`` (4, 4), in ``map``
     (interpupillary distance 63 mm, Dodgson 2004; nose 9 cm forward and 4 cm
-    down; neck 16 cm below the eyes and 6 cm back; approximate)."""
-    local = {
-        LEFT_EYE: (0.0, 0.0315, 0.0),
-        RIGHT_EYE: (0.0, -0.0315, 0.0),
-        NOSE: (0.09, 0.0, -0.04),
-        NECK: (-0.06, 0.0, -0.16),
+    down; neck 16 cm below the eyes and 6 cm back; approximate). The eyes and
+    nose turn with the whole head; the neck only with its yaw (it stays below
+    the eyes when the head pitches)."""
+    R = T_map_head[:3, :3]
+    t = T_map_head[:3, 3]
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    R_yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return {
+        LEFT_EYE: R @ np.array([0.0, 0.0315, 0.0]) + t,
+        RIGHT_EYE: R @ np.array([0.0, -0.0315, 0.0]) + t,
+        NOSE: R @ np.array([0.09, 0.0, -0.04]) + t,
+        NECK: R_yaw @ np.array([-0.06, 0.0, -0.16]) + t,
     }
-    # level the head (the detector's frame is yaw only; pitch moves the points)
-    return {k: T_map_head[:3, :3] @ np.asarray(v) + T_map_head[:3, 3] for k, v in local.items()}
 
 
 def detect_heads(

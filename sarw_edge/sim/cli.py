@@ -35,11 +35,15 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--scenario", default="paper-1h1r", help="a built-in scenario or a YAML file (with a robot)")
     st.add_argument("--time-limit", type=float, default=900.0, help="seconds of simulated time per game")
     st.add_argument("--no-progress", action="store_true")
+    st.add_argument(
+        "--alignment", action="store_true", help="run the alignment node (headsets in their own worlds; slower)"
+    )
     gm = sub.add_parser("game", help="play one game under the lockstep driver and print it")
     gm.add_argument("--scenario", default="paper-1h1r")
     gm.add_argument("--seed", type=int, default=1)
     gm.add_argument("--time-limit", type=float, default=900.0)
     gm.add_argument("--json", action="store_true", help="print the trial's events as JSON lines")
+    gm.add_argument("--alignment", action="store_true", help="run the alignment node")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return ap
 
@@ -50,7 +54,9 @@ def _study(ns: argparse.Namespace) -> int:
     if ns.trials < 1:
         print("error: --trials: expected at least 1", file=sys.stderr)
         return 2
-    cfg = StudyConfig(trials=ns.trials, seed=ns.seed, scenario=ns.scenario, time_limit_s=ns.time_limit)
+    cfg = StudyConfig(
+        trials=ns.trials, seed=ns.seed, scenario=ns.scenario, time_limit_s=ns.time_limit, alignment=ns.alignment
+    )
     results = run_study(cfg, ns.out, None if ns.no_progress else stderr)
     print(table(results))
     print(f"wrote {ns.out}/results.json, events.jsonl, trials.json and the figures (fig5b_costs, fig7_times, fig6_map)")
@@ -61,7 +67,7 @@ def _game(ns: argparse.Namespace) -> int:
     from sarw_edge.sim.study import run_game
 
     sc = load_scenario(ns.scenario)
-    tr = run_game(sc, ns.scenario, ns.seed, time_limit_s=ns.time_limit)
+    tr = run_game(sc, ns.scenario, ns.seed, time_limit_s=ns.time_limit, alignment=ns.alignment)
     for e in tr.events:
         if ns.json:
             print(json.dumps(e, sort_keys=True))

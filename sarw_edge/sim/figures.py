@@ -46,7 +46,7 @@ def fig_costs(path: Path, costs: list[dict[str, Any]]) -> None:
             b.set_hatch("//")
     ax.set_ylabel("cost (angle / pi)")
     ax.set_ylim(0, 1)
-    ax.set_title("Human's cost of seeing each hologram at the start (red: occluded)")
+    ax.set_title("Human's cost of seeing each hologram at the start (red: occluded)", fontsize=9)
     ax.tick_params(axis="x", rotation=30)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -54,6 +54,10 @@ LIVE_RATES = Rates(
 )
 
 
+#: the Kinect on the TurtleBot2, tilted up 11.5 deg to see standing people's heads
+CAMERA_MOUNT = (0.10, 0.0, 0.50, 0.0, -0.2, 0.0)
+
+
 @dataclass(frozen=True)
 class NodeSpec:
     kind: str
@@ -70,10 +74,13 @@ def game_nodes(
     print_progress: bool = False,
     time_limit_s: float = 900.0,
     finish: bool = False,
+    camera_mount: tuple[float, ...] = CAMERA_MOUNT,
 ) -> list[NodeSpec]:
     """The nodes of one game. ``scenario_ref`` is how nodes load the scenario
     (a built-in name or a path). ``aligned_headsets``: the headsets publish
-    ``head_map`` themselves (no alignment node)."""
+    ``head_map`` themselves (no alignment node); otherwise the ``alignment``
+    node estimates each headset's ``T_map_holo`` from the robots' sightings
+    (keypoints at ``rates.keypoints_hz``, at least 5 Hz)."""
     holos = [
         {
             "id": h.id,
@@ -90,6 +97,8 @@ def game_nodes(
             {"holograms": holos, "tick_hz": rates.coordinator_tick_hz, "keepalive_hz": 0.5},
         )
     ]
+    if scenario.robots and not aligned_headsets:
+        out.append(NodeSpec("alignment", "alignment", {"camera_mount": list(camera_mount)}))
     if scenario.robots:
         out.append(
             NodeSpec(
@@ -132,7 +141,8 @@ def game_nodes(
                     "rate_hz": rates.base_hz,
                     "pose_hz": rates.pose_hz,
                     "camera_hz": rates.camera_hz,
-                    "keypoints_hz": rates.keypoints_hz,
+                    "keypoints_hz": rates.keypoints_hz if aligned_headsets else max(rates.keypoints_hz, 5.0),
+                    "camera_mount": list(camera_mount),
                 },
             )
         )

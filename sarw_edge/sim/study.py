@@ -153,13 +153,18 @@ def run_game(
     time_limit_s: float = 900.0,
     group: str = "",
     index: int = 0,
+    alignment: bool = False,
 ) -> Trial:
-    """Play one game under the lockstep driver; return its record."""
+    """Play one game under the lockstep driver; return its record. With
+    ``alignment`` the headsets report in their own worlds and the alignment
+    node aligns them from the robot's sightings (slower)."""
     ls = Lockstep(workspace="study", seed=seed, health=False)
     try:
         rec = ls.add(Recorder, "recorder")
         nodes: dict[str, Node[Any]] = {}
-        for spec in game_nodes(scenario, scenario_ref, rates, time_limit_s=time_limit_s):
+        for spec in game_nodes(
+            scenario, scenario_ref, rates, aligned_headsets=not alignment, time_limit_s=time_limit_s
+        ):
             nodes[spec.id] = ls.add(node_class(spec.kind), spec.id, spec.params)
         referee = nodes["referee"]
         steps = 0
@@ -257,6 +262,7 @@ class StudyConfig:
     scenario: str = "paper-1h1r"
     time_limit_s: float = 900.0
     rates: Rates = STUDY_RATES
+    alignment: bool = False
 
 
 def progress_bar(done: int, total: int, label: str, width: int = 30) -> str:
@@ -288,7 +294,9 @@ def run_study(
             for group, sc in (("human", sc_human), ("human_robot", sc_robot)):
                 if progress:
                     progress(progress_bar(len(trials), total, f"{group} trial {i + 1}"))
-                tr = run_game(sc, cfg.scenario, seed_of(cfg.seed, group, i), cfg.rates, cfg.time_limit_s, group, i)
+                tr = run_game(
+                    sc, cfg.scenario, seed_of(cfg.seed, group, i), cfg.rates, cfg.time_limit_s, group, i, cfg.alignment
+                )
                 trials.append(tr)
                 if log_file is not None:
                     for e in tr.events:
@@ -321,6 +329,7 @@ def run_study(
         },
         "paper": {"human": {"mean_s": 202, "median_s": 206}, "human_robot": {"mean_s": 135, "median_s": 134}, "n": 10},
         "rates_hz": vars(cfg.rates),
+        "alignment_node": cfg.alignment,
     }
     if out is not None:
         (out / "results.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")

@@ -168,3 +168,13 @@ def test_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
         assert rc == 0 and "paper-1h1r" in out.out
     else:
         assert rc == 2 and out.err.startswith("error:")
+
+
+def test_a_game_with_the_alignment_node_in_the_loop() -> None:
+    """Headsets report in their own (offset) worlds; the alignment node aligns
+    them from the robot's sightings, so the VPT worker and the robot run."""
+    sc = load_scenario("compact-1h1r")
+    tr = run_game(sc, "compact-1h1r", seed=3, alignment=True)
+    assert tr.reason == "complete"
+    assert tr.first_vpt  # head_map came from the alignment, VPT from the worker
+    assert tr.conflicts == 0 and tr.foreign_moves == 0
