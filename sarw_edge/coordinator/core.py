@@ -223,6 +223,17 @@ class Coordinator:
         self._version = self._reserved = top
         return self
 
+    def restart_grace_from(self, now: float) -> None:
+        """Start the restart grace of the restored, unconfirmed leases at ``now``
+        (an adapter calls it once it watches the tokens, so a slow start does
+        not eat the holders' time to be seen)."""
+        self._unconfirmed = []
+        for e in self._rows.values():
+            if e.owner and e.confirm_by != math.inf:
+                e.confirm_by = now + self.config.restart_grace_s
+                self._unconfirmed.append((e.confirm_by, e.hologram_id))
+        heapq.heapify(self._unconfirmed)
+
     def states(self) -> list[HologramState]:
         return [e.state() for e in self._rows.values()]
 

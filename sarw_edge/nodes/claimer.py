@@ -1,8 +1,8 @@
 """``claimer``: a tool node that claims one hologram and carries it.
 
 For tests, benchmarks and demos of shared manipulation: it plays an agent
-(``kind`` robot or human) that, ``claim_after_s`` after it starts (once it
-has seen the hologram's state), claims ``hologram`` through
+(``kind`` robot or human) that, ``claim_after_s`` after it starts or at the
+clock time ``claim_at`` (once it has seen the hologram's state), claims ``hologram`` through
 :class:`~sarw_edge.manipulation.ClaimLink`; when granted it carries it with
 :class:`~sarw_edge.manipulation.Carry`, its own pose sliding along +x at
 ``speed`` m/s, publishing ``HologramMove`` at ``carry_hz``; after
@@ -30,6 +30,9 @@ class ClaimerParams:
     kind: AgentKind = AgentKind.ROBOT
     priority: int = 0
     claim_after_s: float = 0.0
+    #: claim at this clock time instead (0: unused), so agents in several
+    #: processes claim at one instant
+    claim_at: float = 0.0
     carry_hz: float = 30.0
     speed: float = 0.2
     release_after_s: float = 0.0
@@ -100,7 +103,8 @@ class Claimer(Node[ClaimerParams]):
         p = self.params
         if self.holo_pose is None and (self._snapshot_at < 0 or now - self._snapshot_at >= 1.0):
             self._ask_snapshot(now)
-        if not self.claimed and self.holo_pose is not None and now - self.t0 >= p.claim_after_s:
+        due = now >= p.claim_at if p.claim_at > 0 else now - self.t0 >= p.claim_after_s
+        if not self.claimed and self.holo_pose is not None and due:
             self.claimed = True
             self.carry.start(
                 p.hologram, matrix_from_pose_msg(self.robot_pose(now)), matrix_from_pose_msg(self.holo_pose)

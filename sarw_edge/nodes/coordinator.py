@@ -190,6 +190,9 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self.subscribe(self.pattern("holograms.move"), HologramMoves, self._on_moves)
         self.watch(self.pattern("live"), self._on_token, history=True)
         self.tick_hz = p.tick_hz
+        # the holders' grace starts now that the tokens are watched (history
+        # comes through the inbox, after this start)
+        self.core.restart_grace_from(self.clock.now())
         # republish the table and the models (late joiners, and after a restart)
         self._publish_table()
         for s in self.core.states():

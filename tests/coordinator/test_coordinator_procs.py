@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import signal
 import subprocess
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,13 @@ class Watch:
     def _on_health(self, key: str, f: NodeHealth) -> None:
         self.health[f.node_id] = f
 
+    def why(self, *procs: subprocess.Popen[bytes]) -> str:
+        """What happened, for a failing assertion."""
+        ev = [(type(f).__name__, getattr(f, "agent_id", ""), getattr(f, "reason", "")) for f in self.events]
+        counters = {n: h.counters for n, h in self.health.items()}
+        logs = "\n".join(process_log(p)[-1500:] for p in procs)
+        return f"events={ev}\ncounters={counters}\n{logs}"
+
     def counter(self, node: str, name: str) -> float:
         h = self.health.get(node)
         return h.counters.get(name, 0.0) if h is not None else -1.0
@@ -90,21 +98,27 @@ class Watch:
 def test_three_contend_one_carries_and_its_death_frees_it(net: tuple[int, ZenohBus], tmp_path: Path) -> None:
     port, bus = net
     watch = Watch(bus)
-    procs = {"coord": coordinator(port, tmp_path / "c.db")}
+    procs = {"coord": coordinator(port, tmp_path / "c.db", claim_window_ms=200.0)}
     try:
         assert wait_for(lambda: snapshot(bus) is not None, TIMEOUT, drain=bus), process_log(procs["coord"])
+        # all three claim at one wall-clock instant, well after they are up
+        claim_at = time.time() + 6.0
         for agent, kind in [("r1", "robot"), ("r2", "robot"), ("hum", "human")]:
-            params = {"hologram": "h", "kind": kind, "claim_after_s": 0.5}
+            params = {"hologram": "h", "kind": kind, "claim_at": claim_at}
             procs[agent] = spawn_node("claimer", agent, port, params, workspace=WS)
         agents = ["r1", "r2", "hum"]
+        ready = wait_for(lambda: all(a in watch.health for a in agents), 5.0, drain=bus)
 
         def decided() -> bool:
             return all(watch.counter(a, "granted") + watch.counter(a, "refused") == 1.0 for a in agents)
 
-        assert wait_for(decided, TIMEOUT, drain=bus), {a: process_log(procs[a])[-2000:] for a in agents}
+        assert wait_for(decided, TIMEOUT, drain=bus), watch.why(*procs.values())
         winners = [a for a in agents if watch.counter(a, "granted") == 1.0]
         assert len(winners) == 1
         (owner,) = winners
+        if ready:
+            # every claim fell in one claim window (200 ms): the rule puts the human first
+            assert owner == "hum"
         grants = [f.agent_id for f in watch.events if isinstance(f, OwnershipGrant)]
         assert grants == [owner]
         snap = snapshot(bus)
@@ -113,14 +127,14 @@ def test_three_contend_one_carries_and_its_death_frees_it(net: tuple[int, ZenohB
         # it is carried: the pose moves
         assert wait_for(
             lambda: (s := snapshot(bus)) is not None and s["h"].pose.position[0] > x0 + 0.02, TIMEOUT, drain=bus
-        )
+        ), watch.why(*procs.values())
 
         procs[owner].send_signal(signal.SIGKILL)
 
         def freed() -> bool:
             return any(isinstance(f, OwnershipRelease) and f.agent_id == owner for f in watch.events)
 
-        assert wait_for(freed, TIMEOUT, drain=bus)
+        assert wait_for(freed, TIMEOUT, drain=bus), watch.why(*procs.values())
         (rel,) = [f for f in watch.events if isinstance(f, OwnershipRelease)]
         assert rel.reason == "lease_ended"
         snap = snapshot(bus)
@@ -132,6 +146,7 @@ def test_three_contend_one_carries_and_its_death_frees_it(net: tuple[int, ZenohB
 
 def test_coordinator_killed_mid_carry_restarts_intact(net: tuple[int, ZenohBus], tmp_path: Path) -> None:
     port, bus = net
+    watch = Watch(bus)
     db = tmp_path / "c.db"
     coord = coordinator(port, db)
     claimer = None
@@ -150,7 +165,7 @@ def test_coordinator_killed_mid_carry_restarts_intact(net: tuple[int, ZenohBus],
             lambda: (s := snapshot(bus)) is not None and s["h"].owner == "r1" and s["h"].pose.position[0] > 1.05,
             TIMEOUT,
             drain=bus,
-        ), process_log(claimer)[-3000:]
+        ), watch.why(coord, claimer)
         coord.send_signal(signal.SIGKILL)
         coord.wait(10)
         before = snapshot(bus)
@@ -166,7 +181,7 @@ def test_coordinator_killed_mid_carry_restarts_intact(net: tuple[int, ZenohBus],
         x1 = after["h"].pose.position[0]
         assert wait_for(
             lambda: (s := snapshot(bus)) is not None and s["h"].pose.position[0] > x1 + 0.3, TIMEOUT, drain=bus
-        )
+        ), watch.why(coord, claimer)
         final = snapshot(bus)
         assert final is not None and final["h"].owner == "r1" and final["h"].version > after["h"].version
 
