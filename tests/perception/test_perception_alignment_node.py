@@ -83,3 +83,36 @@ def test_alignment_node_aligns_two_humans_and_publishes_heads_in_map() -> None:
             assert err < 0.25
             if f.header.stamp > 8.0:
                 assert err < 0.02
+
+
+def test_pixel_keypoints_use_the_depth_image() -> None:
+    from sarw_edge.protocol.frames import CameraInfo, Image, KeypointSpace, Pose
+
+    ls = Lockstep(WS, health=False)
+    try:
+        on = ls.add(AlignmentNode, "on", {"pixel_keypoints": True, "camera_mount": [0, 0, 1.2, 0, 0, 0]})
+        off = ls.add(AlignmentNode, "off", {"camera_mount": [0, 0, 1.2, 0, 0, 0]})
+        probe = ls.network.endpoint(WS, "probe")
+        probe.publish(f"sarw/{WS}/robot/r1/pose", RobotPose(Header(stamp=0.0), "r1", Pose()))
+        probe.publish(
+            f"sarw/{WS}/robot/r1/camera_info", CameraInfo(Header(stamp=0.0), "r1", 320, 240, 500.0, 500.0, 160.0, 120.0)
+        )
+        probe.publish(
+            f"sarw/{WS}/robot/r1/depth", Image(Header(stamp=0.0), "r1", "16UC1", np.full((240, 320), 2000, np.uint16))
+        )
+        # a face looking at the camera: its left eye on the image's right
+        kp = [
+            Keypoint("left_eye", (176.0, 100.0, 0.0)),
+            Keypoint("right_eye", (144.0, 100.0, 0.0)),
+            Keypoint("neck", (160.0, 140.0, 0.0)),
+        ]
+        probe.publish(
+            f"sarw/{WS}/robot/r1/keypoints",
+            BodyKeypoints(Header(stamp=0.0), "r1", [Detection(kp, KeypointSpace.PIXEL)]),
+        )
+        ls.settle()
+        assert on.counters.get("sightings") == 1
+        assert off.counters.get("sightings") == 0
+        assert off.rejections.counts.get("head:no_depth") == 1
+    finally:
+        ls.close()
