@@ -157,7 +157,7 @@ class Holds:
 
     # ------------------------------------------------------------------ from the coordinator
 
-    def _find(self, hologram_id: str, human_id: str, token: str) -> Hold | None:
+    def find(self, hologram_id: str, human_id: str, token: str) -> Hold | None:
         for h in self.holds.values():
             if h.hologram_id == hologram_id and h.human_id == human_id and (not token or h.token == token):
                 return h
@@ -165,7 +165,7 @@ class Holds:
 
     def granted(self, hologram_id: str, human_id: str, token: str, now: float) -> list[Effect]:
         """The coordinator granted a claim (its answer, or an ownership event)."""
-        h = self._find(hologram_id, human_id, token)
+        h = self.find(hologram_id, human_id, token)
         if h is None:
             return []
         out: list[Effect] = []
@@ -180,7 +180,7 @@ class Holds:
         return out
 
     def refused(self, hologram_id: str, human_id: str, token: str, owner: str, reason: str, now: float) -> list[Effect]:
-        h = self._find(hologram_id, human_id, token)
+        h = self.find(hologram_id, human_id, token)
         if h is None:
             return []
         k = (h.client, hologram_id)

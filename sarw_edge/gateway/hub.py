@@ -266,6 +266,8 @@ class Hub:
     def rule(self, topic: str) -> TopicRule:
         r = self._rules.get(topic)
         if r is None:
+            if len(self._rules) >= 100_000:  # clients may invent any number of topics
+                self._rules.clear()
             r = self._rules[topic] = self._rule_fn(topic)
         return r
 

@@ -375,7 +375,7 @@ class Gateway(Node[GatewayParams]):
         """Ownership events: a grant decided after a claim window, or a lease ended."""
         now = self.clock.now()
         if isinstance(frame, OwnershipGrant):
-            mine = self.holds._find(frame.hologram_id, frame.agent_id, frame.token)
+            mine = self.holds.find(frame.hologram_id, frame.agent_id, frame.token)
             if mine is not None:
                 self._run(self.holds.granted(frame.hologram_id, frame.agent_id, frame.token, now), now)
             else:  # someone else won: any claim of ours for it is refused
