@@ -71,7 +71,7 @@ from sarw_edge.coordinator import (
 )
 from sarw_edge.coordinator.events import JOURNAL_EFFECTS
 from sarw_edge.data.models import game_model_bytes, read_model_file
-from sarw_edge.errors import ConfigError, ModelError, SarwError, ValidationError
+from sarw_edge.errors import ConfigError, CoordinatorError, ModelError, SarwError, ValidationError
 from sarw_edge.holograms.cache import ModelCache
 from sarw_edge.holograms.game import GAME_MESHES
 from sarw_edge.holograms.model import HologramModel, content_hash, load_model
@@ -153,14 +153,22 @@ class CoordinatorNode(Node[CoordinatorParams]):
             raise ConfigError(f"keepalive_hz: expected > 0, got {p.keepalive_hz}", field="keepalive_hz")
         if p.tick_hz <= 0:
             raise ConfigError(f"tick_hz: expected > 0, got {p.tick_hz}", field="tick_hz")
-        config = CoordinatorConfig(
-            claim_window_s=p.claim_window_ms / 1000.0,
-            token_grace_s=p.token_grace_s,
-            restart_grace_s=p.restart_grace_s,
-            flush_interval_s=p.flush_interval_ms / 1000.0,
-            keepalive_s=1.0 / p.keepalive_hz,
-            spawners=frozenset(p.spawners) if p.spawners is not None else None,
-        )
+        if not 0 < p.flush_interval_ms <= 100:
+            raise ConfigError(
+                f"flush_interval_ms: expected in (0, 100] (poses at most 100 ms stale), got {p.flush_interval_ms}",
+                field="flush_interval_ms",
+            )
+        try:
+            config = CoordinatorConfig(
+                claim_window_s=p.claim_window_ms / 1000.0,
+                token_grace_s=p.token_grace_s,
+                restart_grace_s=p.restart_grace_s,
+                flush_interval_s=p.flush_interval_ms / 1000.0,
+                keepalive_s=1.0 / p.keepalive_hz,
+                spawners=frozenset(p.spawners) if p.spawners is not None else None,
+            )
+        except CoordinatorError as err:
+            raise ConfigError(f"coordinator params: {err}", field=err.field) from err
         self.store = Store(p.db or ":memory:", p.synchronous)
         journal = self.store.load()
         now = self.clock.now()

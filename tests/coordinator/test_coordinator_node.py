@@ -210,3 +210,19 @@ def test_batched_moves_apply_only_from_holders() -> None:
     ]
     assert 5.0 in seen and 7.0 not in seen
     assert coord.core.counters["moves_refused"] == 1 and coord.core.counters["moves_unknown"] == 1
+
+
+def test_bad_params_name_the_field() -> None:
+    import pytest
+
+    from sarw_edge.errors import ConfigError
+
+    for params, field in [
+        ({"flush_interval_ms": 500.0}, "flush_interval_ms"),
+        ({"claim_window_ms": -1.0}, "claim_window_s"),
+        ({"models": ["no-such-model"]}, "models"),
+        ({"keepalive_hz": 0.0}, "keepalive_hz"),
+    ]:
+        with pytest.raises(ConfigError) as info:
+            Lockstep(WS).add(CoordinatorNode, "coord", params)
+        assert field in str(info.value)
