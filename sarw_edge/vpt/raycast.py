@@ -7,11 +7,11 @@ implement it:
 * :class:`EmbreeCaster` — Intel Embree 4 through ``embreex`` (the library
   ``trimesh.ray.ray_pyembree`` wraps); built once per mesh, float32 inside.
   The fast path: about 10 M short occlusion rays per second on one core.
-* :class:`NumpyCaster` — pure numpy Möller–Trumbore over triangle clusters
-  (triangles sorted along a Morton curve, ``leaf`` per cluster, each with an
-  axis-aligned box): rays are tested against every cluster box, then against
-  the triangles of the boxes they enter. Exact in float64, slower (use it on
-  meshes decimated to tens of thousands of faces).
+* :class:`NumpyCaster` — pure numpy Möller–Trumbore under a two-level box
+  hierarchy (triangles sorted along a Morton curve, clusters of 4, groups of
+  16 clusters). Exact in float64; about 50 k occlusion rays per second
+  against a 11 k-face room on one core, so meshes are decimated to 20 k faces
+  for it and its region maps want coarse voxels (0.2 m).
 
 :func:`make_caster` picks Embree when ``embreex`` imports, numpy otherwise.
 Coordinates are whatever frame the mesh is in; directions are unit vectors,
@@ -175,18 +175,41 @@ def _morton(cells: NDArray[np.int64]) -> NDArray[np.int64]:
     return code
 
 
-class NumpyCaster:
-    """Pure numpy ray casting: Möller–Trumbore over Morton-ordered triangle
-    clusters of ``leaf`` triangles with their bounding boxes.
+def _slab(o: FloatArray, inv: FloatArray, lo: FloatArray, hi: FloatArray, tmax: FloatArray) -> BoolArray:
+    """Ray-box test, axis by axis (no (..., 3) temporaries): ``o``, ``inv``
+    (..., 3) broadcast against boxes ``lo``, ``hi`` (..., 3); ``tmax`` (...)."""
+    near = (lo[..., 0] - o[..., 0]) * inv[..., 0]
+    far = (hi[..., 0] - o[..., 0]) * inv[..., 0]
+    near, far = np.minimum(near, far), np.maximum(near, far)
+    for a in (1, 2):
+        t0 = (lo[..., a] - o[..., a]) * inv[..., a]
+        t1 = (hi[..., a] - o[..., a]) * inv[..., a]
+        np.maximum(near, np.minimum(t0, t1), out=near)
+        np.minimum(far, np.maximum(t0, t1), out=far)
+    out: BoolArray = (near <= far) & (far >= 0.0) & (near <= tmax)
+    return out
 
-    ``budget`` bounds the size of the temporary (rays x clusters) arrays.
+
+class NumpyCaster:
+    """Pure numpy ray casting over a two-level box hierarchy.
+
+    Triangles are sorted along a Morton curve and cut into clusters of
+    ``leaf``; clusters into groups of ``group``, each level with its
+    axis-aligned boxes. Rays are tested against every group box, then against
+    the cluster boxes of the groups they enter, then (Möller–Trumbore) against
+    the triangles of the clusters they enter. Exact in float64.
+
+    ``budget`` bounds the size of the temporary (rays x groups) arrays.
     """
 
-    def __init__(self, vertices: ArrayLike, faces: ArrayLike, leaf: int = 16, budget: int = 2_000_000) -> None:
+    def __init__(
+        self, vertices: ArrayLike, faces: ArrayLike, leaf: int = 4, group: int = 16, budget: int = 2_000_000
+    ) -> None:
         v, f = check_mesh(vertices, faces)
         self._n = len(f)
         self._budget = budget
         self.leaf = leaf
+        self.group = group
         tri = v[f]  # (F, 3, 3)
         if self._n:
             cent = tri.mean(axis=1)
@@ -194,16 +217,22 @@ class NumpyCaster:
             cells = ((cent - lo) / np.maximum(hi - lo, 1e-12) * 1023).astype(np.int64)
             tri = tri[np.argsort(_morton(cells), kind="stable")]
         n_clusters = -(-self._n // leaf)
-        pad = n_clusters * leaf - self._n
-        if pad:
-            # degenerate padding triangles: zero edges, never hit
-            tri = np.concatenate([tri, np.repeat(tri[-1:, :1, :], 3, axis=1).repeat(pad, axis=0)])
-        tri = tri.reshape(n_clusters, leaf, 3, 3)
+        n_groups = -(-n_clusters // group)
+        pad = n_groups * group * leaf - self._n
+        if pad and self._n:
+            # degenerate padding triangles (zero edges, never hit) on the last
+            # vertex: they stay inside the last real box
+            tri = np.concatenate([tri, np.repeat(tri[-1:, -1:, :], 3, axis=1).repeat(pad, axis=0)])
+        tri = tri.reshape(n_groups * group, leaf, 3, 3)
         self._v0 = tri[:, :, 0, :]
         self._e1 = tri[:, :, 1, :] - self._v0
         self._e2 = tri[:, :, 2, :] - self._v0
-        self._lo = tri.min(axis=(1, 2)) if n_clusters else np.zeros((0, 3))
-        self._hi = tri.max(axis=(1, 2)) if n_clusters else np.zeros((0, 3))
+        lo_c = tri.min(axis=(1, 2)) if n_groups else np.zeros((0, 3))
+        hi_c = tri.max(axis=(1, 2)) if n_groups else np.zeros((0, 3))
+        self._lo = lo_c.reshape(n_groups, group, 3)
+        self._hi = hi_c.reshape(n_groups, group, 3)
+        self._glo = self._lo.min(axis=1) if n_groups else np.zeros((0, 3))
+        self._ghi = self._hi.max(axis=1) if n_groups else np.zeros((0, 3))
 
     @property
     def face_count(self) -> int:
@@ -231,41 +260,43 @@ class NumpyCaster:
         """First hit in (0, tmax) per ray; ``inf`` where none."""
         n = len(o)
         out = np.full(n, np.inf)
-        n_clusters = len(self._lo)
-        if n == 0 or n_clusters == 0:
+        n_groups = len(self._glo)
+        if n == 0 or n_groups == 0:
             return out
-        chunk = max(1, self._budget // n_clusters)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        chunk = max(1, self._budget // n_groups)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for s in range(0, n, chunk):
                 out[s : s + chunk] = self._cast_chunk(o[s : s + chunk], d[s : s + chunk], tmax[s : s + chunk])
         return out
 
     def _cast_chunk(self, o: FloatArray, d: FloatArray, tmax: FloatArray) -> FloatArray:
-        inv = 1.0 / np.where(d == 0.0, 1e-300, d)
-        t0 = (self._lo[None, :, :] - o[:, None, :]) * inv[:, None, :]
-        t1 = (self._hi[None, :, :] - o[:, None, :]) * inv[:, None, :]
-        near = np.minimum(t0, t1).max(axis=2)
-        far = np.maximum(t0, t1).min(axis=2)
-        far = np.minimum(far, tmax[:, None])
-        ray_i, clu_i = np.nonzero((near <= far) & (far >= 0.0))
         out = np.full(len(o), np.inf)
-        if len(ray_i) == 0:
+        inv = 1.0 / np.where(d == 0.0, 1e-300, d)
+        # level 1: rays x group boxes
+        r1, g1 = np.nonzero(_slab(o[:, None, :], inv[:, None, :], self._glo[None], self._ghi[None], tmax[:, None]))
+        if len(r1) == 0:
             return out
+        # level 0: (ray, group) pairs x the group's cluster boxes
+        m0 = _slab(o[r1][:, None, :], inv[r1][:, None, :], self._lo[g1], self._hi[g1], tmax[r1][:, None])
+        p, k = np.nonzero(m0)
+        if len(p) == 0:
+            return out
+        ray_i = r1[p]  # sorted: nonzero is row-major and r1 is sorted
+        clu_i = g1[p] * self.group + k
         # Möller–Trumbore, pairs (P,) x leaf triangles
         dd = d[ray_i][:, None, :]
         e1, e2 = self._e1[clu_i], self._e2[clu_i]
-        p = np.cross(dd, e2)
-        det = np.einsum("pkj,pkj->pk", e1, p)
+        pv = np.cross(dd, e2)
+        det = np.einsum("pkj,pkj->pk", e1, pv)
         ok = np.abs(det) > 1e-12
         inv_det = 1.0 / np.where(ok, det, 1.0)
-        s = o[ray_i][:, None, :] - self._v0[clu_i]
-        u = np.einsum("pkj,pkj->pk", s, p) * inv_det
-        q = np.cross(s, e1)
+        sv = o[ray_i][:, None, :] - self._v0[clu_i]
+        u = np.einsum("pkj,pkj->pk", sv, pv) * inv_det
+        q = np.cross(sv, e1)
         v = np.einsum("pkj,pkj->pk", dd, q) * inv_det
         t = np.einsum("pkj,pkj->pk", e2, q) * inv_det
         hit = ok & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & (t > 1e-9) & (t < tmax[ray_i][:, None])
         tmin = np.where(hit, t, np.inf).min(axis=1)
-        # pairs come ray-major from nonzero: reduce per ray segment
         starts = np.flatnonzero(np.r_[True, ray_i[1:] != ray_i[:-1]])
         out[ray_i[starts]] = np.minimum.reduceat(tmin, starts)
         return out
