@@ -137,6 +137,11 @@ class CoordinatorParams:
     per_hologram_state: bool = False
 
 
+class JournalFailed(RuntimeError):
+    """The journal cannot be written: deliberately not a SarwError, so no
+    handler guard swallows it and the node's process ends."""
+
+
 def _reply(ans: ClaimAnswer | Ack | None) -> Ack:
     if not isinstance(ans, Ack):
         raise SarwError(f"coordinator: expected an Ack, got {ans!r}")
@@ -169,6 +174,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
             )
         except CoordinatorError as err:
             raise ConfigError(f"coordinator params: {err}", field=err.field) from err
+        self.failed = False
         self.store = Store(p.db or ":memory:", p.synchronous)
         journal = self.store.load()
         now = self.clock.now()
@@ -208,7 +214,8 @@ class CoordinatorNode(Node[CoordinatorParams]):
 
     def stop(self) -> None:
         try:
-            self.store.write(self.core.flush(self.clock.now()))
+            if not self.failed:
+                self.store.write(self.core.flush(self.clock.now()))
         finally:
             self.store.close()
 
@@ -229,7 +236,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         """Run effects in order: the journal first (committed), then the rest."""
         for e in effects:
             if isinstance(e, JOURNAL_EFFECTS):
-                self.store.write(effects)
+                self._journal(effects)
                 break
         reply: ClaimAnswer | Ack | None = None
         for e in effects:
@@ -253,6 +260,17 @@ class CoordinatorNode(Node[CoordinatorParams]):
             # runs after every message already queued: one frame per burst
             self._flush_posted = True
             self.bus.inbox.post(self._flush_states)
+
+    def _journal(self, effects: list[Effect]) -> None:
+        """Commit, or stop: the table in memory is ahead of the journal, so going
+        on could acknowledge what a restart would not restore (fail-stop; the
+        supervisor restarts the node from the journal)."""
+        try:
+            self.store.write(effects)
+        except CoordinatorError as err:
+            self.failed = True
+            self.log.critical("journal write failed, stopping: %s", err)
+            raise JournalFailed(str(err)) from err
 
     def _queue_states(self, states: tuple[HologramState, ...]) -> None:
         self._post_flush()
@@ -473,7 +491,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         out: list[Effect] = []
         if self.core.move(frame.hologram_id, frame.agent_id, frame.pose, out):
             if out:
-                self.store.write(out)
+                self._journal(out)
             self._pending_states[frame.hologram_id] = None
             if not self._flush_posted:
                 self._flush_posted = True
@@ -487,7 +505,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
             if move(m.hologram_id, m.agent_id, m.pose, out):
                 pending[m.hologram_id] = None
         if out:
-            self.store.write(out)
+            self._journal(out)
         if pending and not self._flush_posted:
             self._flush_posted = True
             self.bus.inbox.post(self._flush_states)

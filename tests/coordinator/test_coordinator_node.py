@@ -226,3 +226,27 @@ def test_bad_params_name_the_field() -> None:
         with pytest.raises(ConfigError) as info:
             Lockstep(WS).add(CoordinatorNode, "coord", params)
         assert field in str(info.value)
+
+
+def test_a_journal_that_cannot_be_written_stops_the_node_before_any_ack() -> None:
+    import pytest
+
+    from sarw_edge.errors import CoordinatorError
+    from sarw_edge.nodes.coordinator import JournalFailed
+    from sarw_edge.protocol.frames import AgentKind, OwnershipClaim
+
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params(claim_window_ms=0.0))
+
+    def broken(effects: object) -> int:
+        raise CoordinatorError("disk full", field="db", cause="journal")
+
+    coord.store.write = broken  # type: ignore[method-assign]
+    late = ls.network.endpoint(WS, "late")
+    token = keys.key(WS, "live", device_id="d", node_id="late", incarnation="i1")
+    late.declare_token(token)
+    ls.settle()
+    claim = OwnershipClaim(Header(), "h", "late", AgentKind.ROBOT, token)
+    with pytest.raises(JournalFailed):
+        late.query(keys.key(WS, "coord.claim", hologram_id="h"), claim)
+    assert coord.failed
