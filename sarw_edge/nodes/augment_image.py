@@ -4,7 +4,8 @@ Inputs (for the robot ``robot_id``), besides those of ``augment-cloud``
 (robot poses, hologram states, models by hash; see
 :mod:`sarw_edge.nodes.augment_cloud`):
 
-* ``robot.color`` (Image ``rgb8`` or ``bgr8``);
+* ``robot.color`` (Image ``rgb8`` or ``bgr8``, or a JPEG/PNG CompressedImage,
+  drawn on as ``bgr8``);
 * ``robot.depth`` (Image ``16UC1`` mm or ``32FC1`` m, registered to the
   colour camera), paired with a colour frame when their stamps are within
   ``depth_sync_s``;
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -30,7 +32,7 @@ from sarw_edge.geometry.camera import PinholeCamera
 from sarw_edge.geometry.head import depth_image_m
 from sarw_edge.nodes.augment_cloud import AugmentNode, AugmentParams
 from sarw_edge.perception import SplatParams, project_holograms
-from sarw_edge.protocol.frames import CameraInfo, Image
+from sarw_edge.protocol.frames import CameraInfo, CompressedImage, Frame, Image
 
 COLOR_ENCODINGS = ("rgb8", "bgr8")
 
@@ -60,7 +62,7 @@ class AugmentImage(AugmentNode[AugmentImageParams]):
         self._pending: Image | None = None
         self.subscribe(self.key("robot.camera_info", robot_id=rid), CameraInfo, self._on_info)
         self.subscribe(self.key("robot.depth", robot_id=rid), Image, self._on_depth)
-        self.subscribe(self.key("robot.color", robot_id=rid), Image, self._on_color)
+        self.subscribe(self.key("robot.color", robot_id=rid), None, self._on_any_color)
 
     def _on_info(self, key: str, frame: CameraInfo) -> None:
         self.camera = PinholeCamera.from_info(frame)
@@ -80,6 +82,21 @@ class AugmentImage(AugmentNode[AugmentImageParams]):
             if abs(t - stamp) <= self.params.depth_sync_s and (best is None or abs(t - stamp) < abs(best[0] - stamp)):
                 best = (t, d)
         return None if best is None else best[1]
+
+    def _on_any_color(self, key: str, frame: Frame) -> None:
+        if isinstance(frame, CompressedImage):
+            frame = self._decompress(frame)
+        if not isinstance(frame, Image):
+            raise ValidationError("frame", "an Image or a CompressedImage", type(frame).__name__)
+        self._on_color(key, frame)
+
+    def _decompress(self, frame: CompressedImage) -> Image:
+        if frame.format not in ("jpeg", "png"):
+            raise ValidationError("format", "'jpeg' or 'png'", frame.format)
+        bgr = cv2.imdecode(np.frombuffer(frame.data, np.uint8), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise ValidationError("data", f"{frame.format} bytes", f"{len(frame.data)} undecodable bytes")
+        return Image(frame.header, self.params.robot_id, "bgr8", np.ascontiguousarray(bgr, dtype=np.uint8))
 
     def _on_color(self, key: str, frame: Image) -> None:
         if frame.encoding not in COLOR_ENCODINGS:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 import trimesh
@@ -20,6 +21,7 @@ from sarw_edge.nodes.augment_cloud import AugmentCloud
 from sarw_edge.nodes.augment_image import AugmentImage
 from sarw_edge.protocol.frames import (
     CameraInfo,
+    CompressedImage,
     Frame,
     Header,
     HologramState,
@@ -215,6 +217,17 @@ def test_augment_image_node(world: Any) -> None:
     probe.send(f"sarw/{WS}/robot/r1/color", rgb4)
     assert node.counters["no_depth"] == 1
     assert len(probe.got[f"sarw/{WS}/robot/r1/color_aug"]) == 3
+    # a compressed colour frame is decoded and drawn on as bgr8
+    ok, png = cv2.imencode(".png", np.full((240, 320, 3), 50, np.uint8))
+    assert ok
+    _, _, depth5 = _camera_frames(0.35, 5.0)
+    probe.send(f"sarw/{WS}/robot/r1/pose", RobotPose(Header(stamp=0.35), "r1", Pose()))
+    probe.send(f"sarw/{WS}/robot/r1/depth", depth5)
+    probe.send(f"sarw/{WS}/robot/r1/color", CompressedImage(Header(stamp=0.35), "r1", "png", png.tobytes()))
+    img5 = probe.got[f"sarw/{WS}/robot/r1/color_aug"][-1]
+    lab5 = probe.got[f"sarw/{WS}/robot/r1/labels"][-1]
+    assert img5.encoding == "bgr8" and img5.header.stamp == 0.35
+    assert np.all(img5.pixels[lab5.pixels == 2] == (20, 240, 10))  # BGR of (10, 240, 20)
     # a wrong encoding is refused, counted, and the node goes on
     bad = Image(Header(stamp=0.4), "r1", "mono8", np.zeros((240, 320), np.uint8))
     probe.send(f"sarw/{WS}/robot/r1/color", bad)
