@@ -226,3 +226,29 @@ def test_wire_helpers() -> None:
     with pytest.raises(WireError):
         dumps({"x": float("nan")})
     assert len(fragments("abcdefg", 3, "f")) == 3
+
+
+def test_ros_sharp_messages_as_it_serialises_them() -> None:
+    # ROS#'s RosBridgeClient (Newtonsoft): every field present, op and id last,
+    # nulls, fragment_size int.MaxValue, queue_length 1, ASCII in binary frames
+    hub = Hub()
+    app = hub.open_client()
+    frames = [
+        '{"topic":"/unity/pose","type":"geometry_msgs/PoseStamped","throttle_rate":0,"queue_length":1,'
+        '"fragment_size":2147483647,"compression":"none","op":"subscribe","id":"/unity/pose:1"}',
+        '{"topic":"/unity/pose","type":"geometry_msgs/PoseStamped","latch":false,"queue_size":1,'
+        '"op":"advertise","id":"/unity/pose"}',
+        '{"topic":"/unity/pose","msg":{"header":{"seq":0,"stamp":{"secs":1,"nsecs":2},"frame_id":"Unity"},'
+        '"pose":{"position":{"x":1.0,"y":2.0,"z":3.0},"orientation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}},'
+        '"op":"publish","id":null}',
+        '{"service":"/nope","args":{},"fragment_size":2147483647,"compression":null,"op":"call_service","id":"/nope:2"}',
+        '{"topic":"/unity/pose","op":"unsubscribe","id":"/unity/pose:1"}',
+    ]
+    for f in frames:
+        app.receive_binary(f.encode("ascii"), 0.0)
+    out = got(app)
+    assert [m["op"] for m in out] == ["publish", "service_response"]
+    assert out[0]["msg"]["pose"]["position"] == {"x": 1.0, "y": 2.0, "z": 3.0}
+    assert out[1]["result"] is False and out[1]["id"] == "/nope:2"
+    assert not hub.has_subscribers("/unity/pose")
+    assert not [e for e in hub.take_events() if isinstance(e, ClientError)]
