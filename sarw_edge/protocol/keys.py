@@ -152,27 +152,42 @@ def workspace_pattern(workspace: str) -> str:
     return f"{ROOT}/{workspace}/**"
 
 
-# compiled once: stream -> regex with named groups
-_PARSERS: list[tuple[str, re.Pattern[str]]] = []
+# compiled once: first chunk of the template -> [(stream, regex of the path after
+# the workspace, with named groups)], so a key is tried only against its few
+# candidates ("{...}" first chunks, if a template ever has one, go under "")
+_PARSERS: dict[str, list[tuple[str, re.Pattern[str]]]] = {}
 for _name, (_tmpl, _schemas) in STREAMS.items():
     _rx = re.escape(_tmpl)
     _rx = re.sub(r"\\{(\w+)\\}", lambda m: f"(?P<{m.group(1)}>[A-Za-z0-9_.~-]+)", _rx)
     _rx = _rx.replace("(?P<topic>[A-Za-z0-9_.~-]+)", "(?P<topic>[A-Za-z0-9_.~-]+(?:/[A-Za-z0-9_.~-]+)*)")
-    _PARSERS.append((_name, re.compile(r"^(?P<__ws>[A-Za-z0-9_.~-]+)/" + _rx + "$")))
+    _first = _tmpl.split("/", 1)[0]
+    _PARSERS.setdefault("" if "{" in _first else _first, []).append((_name, re.compile(_rx + "$")))
+
+# parse() runs on every sample a bus receives: keys repeat, so remember them
+_PARSED: dict[str, ParsedKey] = {}
+_PARSED_MAX = 4096
 
 
 def parse(keyexpr: str) -> ParsedKey:
-    """Split a concrete key into workspace, stream and ids."""
+    """Split a concrete key into workspace, stream and ids. The result may be
+    shared with other callers: do not modify its ``ids``."""
     text = str(keyexpr)
+    hit = _PARSED.get(text)
+    if hit is not None:
+        return hit
     prefix = ROOT + "/"
     if not text.startswith(prefix):
         raise KeyExprError(f"key {text!r}: expected to start with {prefix!r}", field="key")
-    rest = text[len(prefix) :]
-    for name, rx in _PARSERS:
-        m = rx.match(rest)
-        if m:
-            ids = {k: v for k, v in m.groupdict().items() if k != "__ws"}
-            return ParsedKey(m.group("__ws"), name, ids)
+    workspace, _, path = text[len(prefix) :].partition("/")
+    if _ID.match(workspace):
+        for name, rx in _PARSERS.get(path.split("/", 1)[0], []) + _PARSERS.get("", []):
+            m = rx.match(path)
+            if m:
+                parsed = ParsedKey(workspace, name, m.groupdict())
+                if len(_PARSED) >= _PARSED_MAX:
+                    _PARSED.clear()
+                _PARSED[text] = parsed
+                return parsed
     raise KeyExprError(f"key {text!r}: not a sarw stream", field="key")
 
 
