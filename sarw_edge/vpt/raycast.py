@@ -131,7 +131,7 @@ class EmbreeCaster:
             np.ascontiguousarray(o, dtype=np.float32), np.ascontiguousarray(d, dtype=np.float32), query="DISTANCE"
         )
         out = np.asarray(t, dtype=np.float64)
-        out[out >= 1e37] = np.inf
+        out[out >= 1e36] = np.inf  # embreex reports a miss as tfar = float32(1e37)
         return out
 
     def occluded(self, origins: ArrayLike, targets: ArrayLike, margin: float = 0.0) -> BoolArray:

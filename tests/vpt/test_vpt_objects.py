@@ -170,3 +170,11 @@ def test_cost_is_normalised_and_the_sphere_angle_never_exceeds_the_centre_angle(
     assert 0.0 <= o.cost <= 1.0
     assert 0.0 <= o.angle_sphere <= o.angle_center + 1e-12
     assert o.angle_center <= math.pi
+
+
+def test_a_hologram_without_a_mesh_blocks_with_its_sphere() -> None:
+    target = ball("target", (2.0, 0.0, 1.6))
+    sphere_only = make_hologram("s", np.eye(3), (1.0, 0.0, 1.6), np.zeros(3), 0.3)
+    aside = make_hologram("s", np.eye(3), (1.0, 0.5, 1.6), np.zeros(3), 0.3)
+    assert object_vpt(None, EYE, np.eye(3), [target, sphere_only])[0].occluded
+    assert not object_vpt(None, EYE, np.eye(3), [target, aside])[0].occluded

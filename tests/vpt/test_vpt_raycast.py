@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sarw_edge.errors import GeometryError
 from sarw_edge.vpt.raycast import EmbreeCaster, NumpyCaster, embree_available, make_caster
@@ -79,3 +81,25 @@ def test_decimation_keeps_the_bound_and_the_walls() -> None:
     t = scene.caster.first_hit_distance(np.zeros(3), [[1.0, 0, 0], [0, 0, 1.0]])
     assert t[0] == pytest.approx(2.0, abs=0.3) and t[1] == pytest.approx(1.25, abs=0.3)
     np.testing.assert_allclose(scene.bounds, [[-2, -2, -1.25], [2, 2, 1.25]], atol=0.3)
+
+
+@settings(max_examples=20, deadline=None)
+@given(n_faces=st.integers(1, 300), seed=st.integers(0, 10_000))
+def test_hierarchy_and_backends_agree_on_triangle_soups(n_faces: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-2, 2, (n_faces, 1, 3))
+    v = (centers + rng.normal(scale=0.3, size=(n_faces, 3, 3))).reshape(-1, 3)
+    f = np.arange(3 * n_faces).reshape(-1, 3)
+    o = rng.uniform(-3, 3, (200, 3))
+    d = rng.normal(size=(200, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    flat = NumpyCaster(v, f, leaf=1, group=1).first_hit_distance(o, d)  # every triangle, every ray
+    tree = NumpyCaster(v, f).first_hit_distance(o, d)
+    np.testing.assert_array_equal(np.isinf(flat), np.isinf(tree))
+    np.testing.assert_allclose(flat[np.isfinite(flat)], tree[np.isfinite(tree)], rtol=1e-9)
+    if embree_available():
+        emb = EmbreeCaster(v, f).first_hit_distance(o, d)
+        same = np.isinf(emb) == np.isinf(tree)
+        assert same.mean() >= 0.98  # float32 grazing hits may differ
+        both = np.isfinite(emb) & np.isfinite(tree)
+        assert np.count_nonzero(np.abs(emb[both] - tree[both]) > 1e-3) <= 2
