@@ -56,11 +56,30 @@ class StraightLinePlanner:
 
 
 def planner_by_name(name: str) -> Planner:
-    """``"astar"`` (the default) or ``"straight"``."""
+    """``"astar"`` (the default), ``"straight"``, or ``"package.module:Class"``:
+    any class whose instances satisfy :class:`Planner` (built without
+    arguments), so a device file can plug in a planner of its own."""
+    import importlib
+
     from sarw_edge.planning.astar import AStarPlanner
 
     if name == "astar":
         return AStarPlanner()
     if name == "straight":
         return StraightLinePlanner()
-    raise PlanningError(f"planner: expected 'astar' or 'straight', got {name!r}", field="planner")
+    if ":" in name:
+        mod_name, _, cls_name = name.partition(":")
+        try:
+            cls = getattr(importlib.import_module(mod_name), cls_name)
+        except (ImportError, AttributeError) as err:
+            raise PlanningError(f"planner {name!r}: cannot load it ({err})", field="planner") from err
+        try:
+            planner = cls()
+        except TypeError as err:
+            raise PlanningError(
+                f"planner {name!r}: cannot build it without arguments ({err})", field="planner"
+            ) from err
+        if not isinstance(planner, Planner):
+            raise PlanningError(f"planner {name!r}: expected a Planner (name, plan), got {cls!r}", field="planner")
+        return planner
+    raise PlanningError(f"planner: expected 'astar', 'straight' or 'module:Class', got {name!r}", field="planner")

@@ -309,6 +309,7 @@ def run_study(
         if log_file is not None:
             log_file.close()
     groups = {g: GroupStats.of([t.time_s for t in trials if t.group == g]) for g in GROUPS}
+    robot_ids = {r.id for r in sc_robot.robots}
     t, df, p = welch(groups["human"].times_s, groups["human_robot"].times_s)
     results: dict[str, Any] = {
         "groups": {g: vars(s) for g, s in groups.items()},
@@ -323,7 +324,7 @@ def run_study(
         "claim_conflicts": sum(t.conflicts for t in trials),
         "moves_by_non_holders": sum(t.foreign_moves for t in trials),
         "collected_by_robot": {
-            str(t.index): sorted(h for h, a in t.collected_by.items() if a.startswith("r"))
+            str(t.index): sorted(h for h, a in t.collected_by.items() if a in robot_ids)
             for t in trials
             if t.group == "human_robot"
         },

@@ -139,3 +139,7 @@ def test_planners_satisfy_the_protocol_and_are_found_by_name() -> None:
     with pytest.raises(PlanningError) as err:
         planner_by_name("rrt")
     assert err.value.field == "planner"
+    # a planner of one's own plugs in by its import path
+    assert planner_by_name("sarw_edge.planning.planner:StraightLinePlanner").name == "straight"
+    with pytest.raises(PlanningError):
+        planner_by_name("sarw_edge.planning.planner:Path")
