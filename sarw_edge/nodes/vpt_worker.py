@@ -340,11 +340,19 @@ class VptWorker(Node[VptWorkerParams]):
         self._holo_version += 1
         return out
 
+    def _mesh_ready(self, human_id: str) -> bool:
+        parts = self.meshes.get(human_id)
+        if not parts:
+            return False
+        return human_id in self.alignments or all(p.frame_id == "map" for p in parts.values())
+
     def _scene_source(self, human_id: str) -> str | None:
-        ready = [h for h in self.mesh_order if self._mesh_arrays(h) is not None]
-        if human_id in ready:
+        if self._mesh_ready(human_id):
             return human_id
-        return ready[-1] if ready else None
+        for h in reversed(self.mesh_order):
+            if self._mesh_ready(h):
+                return h
+        return None
 
     def _mesh_arrays(self, human_id: str) -> tuple[NDArray[np.float64], NDArray[np.int64]] | None:
         parts = self.meshes.get(human_id)
