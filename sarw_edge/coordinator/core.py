@@ -541,6 +541,9 @@ class Coordinator:
 
     def _tick(self, ev: Tick, now: float) -> list[Effect]:
         out: list[Effect] = []
+        # a clock stepped back must not hold back the flush or the keep-alive
+        self._last_flush = min(self._last_flush, now)
+        self._last_keepalive = min(self._last_keepalive, now)
         if self._dirty and now - self._last_flush >= self.config.flush_interval_s:
             out.extend(self.flush(now))
         elif not self._dirty:

@@ -233,6 +233,16 @@ def test_flush_coalesces_poses_and_keepalive_sends_the_table() -> None:
     assert len(ka) == 1 and ka[0].states[0].hologram_id == "h"
 
 
+def test_a_clock_stepped_back_does_not_stop_the_flush() -> None:
+    c = fresh(flush_interval_s=0.05)
+    c.handle(claim("r1"), 1000.0)
+    c.handle(Tick(), 1000.0)
+    c.handle(Move("h", "r1", pose(1)), 10.0)  # the wall clock went back
+    c.handle(Tick(), 10.0)
+    eff = c.handle(Tick(), 10.06)
+    assert [type(e) for e in eff if isinstance(e, FlushPoses)] == [FlushPoses]
+
+
 def test_release_by_a_candidate_withdraws() -> None:
     c = fresh(window=0.02)
     c.handle(claim("r1"), 0.0)
