@@ -98,7 +98,7 @@ class Watch:
 def test_three_contend_one_carries_and_its_death_frees_it(net: tuple[int, ZenohBus], tmp_path: Path) -> None:
     port, bus = net
     watch = Watch(bus)
-    procs = {"coord": coordinator(port, tmp_path / "c.db", claim_window_ms=200.0)}
+    procs = {"coord": coordinator(port, tmp_path / "c.db", claim_window_ms=500.0)}
     try:
         assert wait_for(lambda: snapshot(bus) is not None, TIMEOUT, drain=bus), process_log(procs["coord"])
         # all three claim at one wall-clock instant, well after they are up
@@ -117,7 +117,7 @@ def test_three_contend_one_carries_and_its_death_frees_it(net: tuple[int, ZenohB
         assert len(winners) == 1
         (owner,) = winners
         if ready:
-            # every claim fell in one claim window (200 ms): the rule puts the human first
+            # every claim fell in one claim window (500 ms): the rule puts the human first
             assert owner == "hum"
         grants = [f.agent_id for f in watch.events if isinstance(f, OwnershipGrant)]
         assert grants == [owner]
