@@ -71,7 +71,9 @@ class PinholeCamera:
         d = [*self.distortion, 0.0, 0.0, 0.0, 0.0, 0.0][:5]
         return d[0], d[1], d[2], d[3], d[4]
 
-    def distort(self, x: Array, y: Array) -> tuple[Array, Array]:
+    def distort(
+        self, x: NDArray[np.floating], y: NDArray[np.floating]
+    ) -> tuple[NDArray[np.floating], NDArray[np.floating]]:
         """Normalised coordinates -> distorted normalised coordinates (OpenCV model)."""
         if not self.distortion or not any(self.distortion):
             return x, y
@@ -97,15 +99,22 @@ class PinholeCamera:
             y = (yd - dy) / radial
         return x, y
 
-    def project(self, pts_cam: ArrayLike) -> tuple[Array, Array]:
+    def project(self, pts_cam: ArrayLike) -> tuple[NDArray[np.floating], NDArray[np.floating]]:
         """Points ``(n, 3)`` in the optical frame -> ``(uv (n, 2) pixels, z (n,))``.
-        Points with ``z <= 0`` get ``uv`` NaN (behind the camera)."""
-        p = np.asarray(pts_cam, dtype=np.float64).reshape(-1, 3)
-        z = p[:, 2]
+        Points with ``z <= 0`` get ``uv`` NaN (behind the camera). float32
+        points are projected in float32 (sensor-rate paths), others in float64."""
+        a = np.asarray(pts_cam)
+        p: NDArray[np.floating] = (
+            a.reshape(-1, 3) if a.dtype == np.float32 else np.asarray(a, dtype=np.float64).reshape(-1, 3)
+        )
+        dt = p.dtype
+        z: NDArray[np.floating] = p[:, 2]
         with np.errstate(invalid="ignore", divide="ignore"):
-            inv = np.where(z > 1e-9, 1.0 / z, np.nan)
+            inv: NDArray[np.floating] = np.where(z > 1e-9, 1.0 / z, np.nan).astype(dt, copy=False)
         x, y = self.distort(p[:, 0] * inv, p[:, 1] * inv)
-        uv = np.stack([self.fx * x + self.cx, self.fy * y + self.cy], axis=1)
+        uv = np.empty((p.shape[0], 2), dt)
+        uv[:, 0] = self.fx * x + self.cx
+        uv[:, 1] = self.fy * y + self.cy
         return uv, z
 
     def deproject(self, uv: ArrayLike, depth: ArrayLike) -> Array:

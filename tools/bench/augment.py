@@ -8,7 +8,9 @@
 
 Each against the naive way, in the same run: sample every mesh anew each
 frame (trimesh's area-weighted sampler) and loop over the points in Python.
-Median of repeated frames; one JSON object per line.
+Median of repeated frames, in CPU time of this process (one thread: the
+machine may be shared, and time spent descheduled is not the code's); one
+JSON object per line.
 
 Run: .venv/bin/python tools/bench/augment.py
 """
@@ -60,9 +62,9 @@ def _median_ms(fn: Callable[[], object], reps: int, warm: int = 2) -> float:
         fn()
     times = []
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        times.append((time.perf_counter() - t0) * 1e3)
+        times.append((time.process_time() - t0) * 1e3)
     return statistics.median(times)
 
 
