@@ -28,6 +28,9 @@ Rules (paper section III-D; issue 5):
 * **Spawn and remove** are open to every agent unless ``spawners`` lists the
   allowed ones; removing a held hologram is for its holder only. A spawn
   must name a model whose bytes the adapter stored (:class:`ModelAdded`).
+* **State rows**: ``owner`` and ``attached_to`` both name the holder while
+  a hologram is held (the carried hologram moves with that agent), and are
+  empty when it is free; a removal is published once with ``removed=True``.
 * **Versions** come from one counter over the whole table, so they only grow,
   per hologram and overall. The counter is reserved in blocks
   (:class:`JournalVersions`, journaled before a version of the block is
