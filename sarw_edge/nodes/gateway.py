@@ -107,6 +107,7 @@ class Gateway(Node[GatewayParams]):
         self._ev_posted = False
         self._ev_dropped = 0
         self._out: list[tuple[str, str]] = []
+        self._keys: dict[tuple[str, ...], str] = {}
         self._out_posted = False
         self.server: WebSocketServer | None = None
         self.runner: WebSocketServer | InlineRunner
@@ -151,6 +152,17 @@ class Gateway(Node[GatewayParams]):
         for _, h in self._tokens.values():
             h.undeclare()
         self._tokens.clear()
+
+    def _key(self, stream: str, **ids: str) -> str:
+        """:meth:`key`, cached: building a key checks every id, and the hot
+        paths (head poses, moves, pass-through) repeat the same few keys."""
+        ck = (stream, *ids.values())
+        k = self._keys.get(ck)
+        if k is None:
+            if len(self._keys) >= 10_000:
+                self._keys.clear()
+            k = self._keys[ck] = self.key(stream, **ids)
+        return k
 
     @property
     def port(self) -> int:
@@ -244,13 +256,13 @@ class Gateway(Node[GatewayParams]):
             self.count("head_poses")
             stamp = self._stamp(sp.stamp, now)
             self.publish(
-                self.key("human.head", human_id=r.human_id),
+                self._key("human.head", human_id=r.human_id),
                 HeadPose(self.header(r.world_frame, stamp, stream=f"head/{r.human_id}"), r.human_id, sp.pose),
             )
             if self.params.publish_head_map:
                 T_map_head = self._T_map_holo(r.human_id) @ matrix_from_pose_msg(sp.pose)
                 self.publish(
-                    self.key("human.head_map", human_id=r.human_id),
+                    self._key("human.head_map", human_id=r.human_id),
                     HeadPose(
                         self.header("map", stamp, stream=f"head_map/{r.human_id}"),
                         r.human_id,
@@ -326,7 +338,7 @@ class Gateway(Node[GatewayParams]):
                 self._send_claim(e)
             elif isinstance(e, hd.SendMove):
                 self.publish(
-                    self.key("hologram.move", hologram_id=e.hologram_id),
+                    self._key("hologram.move", hologram_id=e.hologram_id),
                     HologramMove(self.header(stream=f"move/{e.hologram_id}"), e.hologram_id, e.human_id, e.pose),
                 )
             elif isinstance(e, hd.SendRelease):
@@ -508,7 +520,7 @@ class Gateway(Node[GatewayParams]):
             return
         name = ev.topic.strip("/")  # the key's id: a ROS name without its leading slash
         try:
-            k = self.key("ros", topic=name)
+            k = self._key("ros", topic=name)
         except KeyExprError:
             self.count("ros_unkeyable")
             return

@@ -15,7 +15,9 @@ one JSON object per line:
   aggregate, with 8 publishing clients (a separate process) and 8 subscribing
   clients, pairwise on 8 topics, through one gateway (which also carries each
   message over zenoh). Baseline: the reference server's 2,800 msgs/s with
-  16 clients (same note); target 10,000.
+  16 clients (same note); target 10,000. ``gateway_cpu_us_per_msg`` is the
+  gateway process's CPU time per delivered message (a figure that a loaded
+  machine does not distort the way it distorts the rate).
 * ``e2e_move_p99_ms``: a hologram moved by a robot (a zenoh session in this
   process, holding it through the coordinator) at 100 Hz until a headset
   client of gateway A sees the new state. DESIGN.md budget: 2 ms.
@@ -162,7 +164,13 @@ async def publishers(port: int, rate: float, seconds: float) -> None:
         await c.close()
 
 
-async def subscribers(port: int, seconds: float, pub_cmd: list[str]) -> tuple[float, int]:
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def subscribers(port: int, seconds: float, pub_cmd: list[str], gw_pid: int) -> tuple[float, float]:
     conns = [await ws(port) for _ in range(8)]
     for i, c in enumerate(conns):
         await c.send(json.dumps({"op": "subscribe", "topic": f"/load/{i}", "type": "geometry_msgs/PoseStamped"}))
@@ -179,9 +187,9 @@ async def subscribers(port: int, seconds: float, pub_cmd: list[str]) -> tuple[fl
     try:
         # measure over the middle of the run: from 1.5 s after the publishers start
         await asyncio.sleep(2.5)
-        c0, t0 = sum(counts), time.perf_counter()
+        c0, t0, cpu0 = sum(counts), time.perf_counter(), cpu_seconds(gw_pid)
         await asyncio.sleep(seconds - 1.0)
-        c1, t1 = sum(counts), time.perf_counter()
+        c1, t1, cpu1 = sum(counts), time.perf_counter(), cpu_seconds(gw_pid)
         stamps.append(t1 - t0)
     finally:
         await asyncio.get_running_loop().run_in_executor(None, proc.wait)
@@ -189,7 +197,7 @@ async def subscribers(port: int, seconds: float, pub_cmd: list[str]) -> tuple[fl
         t.cancel()
     for c in conns:
         await c.close()
-    return (c1 - c0) / (t1 - t0), c1
+    return (c1 - c0) / (t1 - t0), (cpu1 - cpu0) / max(1, c1 - c0) * 1e6
 
 
 # --------------------------------------------------------------------------- e2e move
@@ -333,7 +341,7 @@ def main() -> None:
             "--seconds",
             str(args.seconds + 2),
         ]
-        rate, _total = asyncio.run(subscribers(port_a, args.seconds + 1.0, pub_cmd))
+        rate, cpu_us = asyncio.run(subscribers(port_a, args.seconds + 1.0, pub_cmd, procs[1].pid))
         line(
             "gateway_msgs_per_s",
             rate,
@@ -342,6 +350,7 @@ def main() -> None:
             ratio=round(rate / 2800.0, 3),
             target=10000,
             offered=8 * args.rate,
+            gateway_cpu_us_per_msg=round(cpu_us, 1),
             baseline_source="reference rosbridge 0.11.17, 16 clients, notes",
         )
     finally:
