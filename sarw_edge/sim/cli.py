@@ -5,6 +5,7 @@
     sarw-edge sim study --trials 10 --seed 0 --out runs/study
     sarw-edge sim game [--scenario paper-1h1r] [--seed 1]     one game, lockstep, printed
     sarw-edge sim scenarios                                   the built-in scenarios
+    sarw-edge sim device --scenario compact-1h1r --out x.yaml  a device file that plays it live
 
 The live game over real processes is ``sarw-edge up deploy/sim.yaml``.
 Errors print ``error: ...`` and exit 2 (a user's mistake) or 1.
@@ -45,6 +46,11 @@ def _parser() -> argparse.ArgumentParser:
     gm.add_argument("--json", action="store_true", help="print the trial's events as JSON lines")
     gm.add_argument("--alignment", action="store_true", help="run the alignment node")
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    dv = sub.add_parser("device", help="write a device file that plays a scenario live (sarw-edge up FILE)")
+    dv.add_argument("--scenario", default="paper-1h1r")
+    dv.add_argument("--out", type=Path, default=None, help="the YAML file (default: stdout)")
+    dv.add_argument("--listen", default="tcp/127.0.0.1:7447")
+    dv.add_argument("--workspace", default="sim")
     return ap
 
 
@@ -80,6 +86,22 @@ def _game(ns: argparse.Namespace) -> int:
     return 0 if tr.reason == "complete" else 1
 
 
+def _device(ns: argparse.Namespace) -> int:
+    import yaml
+
+    from sarw_edge.sim.layout import device_file
+
+    sc = load_scenario(ns.scenario)
+    text = f"# sarw-edge up this file: one live game of {sc.name} ({sc.description})\n" + yaml.safe_dump(
+        device_file(sc, ns.scenario, listen=ns.listen, workspace=ns.workspace), sort_keys=False
+    )
+    if ns.out is None:
+        print(text, end="")
+    else:
+        ns.out.write_text(text)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ns = _parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -88,6 +110,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _study(ns)
         if ns.command == "game":
             return _game(ns)
+        if ns.command == "device":
+            return _device(ns)
         if ns.command == "scenarios":
             for name in builtin_scenarios():
                 print(f"{name}: {load_scenario(name).description}")

@@ -174,3 +174,35 @@ def game_nodes(
             )
         )
     return out
+
+
+def device_file(
+    scenario: Scenario,
+    scenario_ref: str,
+    rates: Rates = LIVE_RATES,
+    listen: str = "tcp/127.0.0.1:7447",
+    workspace: str = "sim",
+    alignment: bool = True,
+    time_limit_s: float = 300.0,
+) -> dict[str, Any]:
+    """A device file (as a mapping, for YAML) that plays one game of
+    ``scenario`` live: every node of :func:`game_nodes`, the referee printing
+    progress and stopping the device when the game ends."""
+    nodes = []
+    for spec in game_nodes(
+        scenario,
+        scenario_ref,
+        rates,
+        aligned_headsets=not alignment,
+        print_progress=True,
+        time_limit_s=time_limit_s,
+        finish=True,
+    ):
+        entry: dict[str, Any] = {"id": spec.id, "kind": spec.kind, "params": spec.params}
+        if spec.kind == "vpt-worker":
+            entry["replicas"] = 1
+        if spec.kind == "game-referee":
+            entry["restart"] = "never"
+            entry["stop_device_on_exit"] = True
+        nodes.append(entry)
+    return {"workspace": workspace, "device": "sim-laptop", "zenoh": {"listen": [listen]}, "nodes": nodes}
