@@ -107,7 +107,8 @@ class VptWorkerParams:
     of the spatial mesh (0: the backend's default). ``stale_s``: head poses
     older than this are not served. ``model_retry_s``: wait before asking
     again for a model that did not come. ``announce_s``: period of this
-    worker's presence re-announcement (besides the one answering a newcomer)."""
+    worker's presence re-announcement (besides the one answering a newcomer).
+    ``forget_s``: a human unheard for this long is dropped with its caches."""
 
     objects_hz: float = 10.0
     regions_hz: float = 2.0
@@ -124,6 +125,7 @@ class VptWorkerParams:
     model_retry_s: float = 2.0
     model_timeout_s: float = 2.0
     announce_s: float = 5.0
+    forget_s: float = 60.0
 
 
 @dataclass
@@ -401,6 +403,9 @@ class VptWorker(Node[VptWorkerParams]):
             self._announce()
         if any(s.model_hash not in self.models for s in self.states.values()):
             self._fetch_models()  # a model that did not come: ask again (rate-limited)
+        for hid in [h for h, v in self.humans.items() if now - v.received > self.params.forget_s]:
+            del self.humans[hid]  # left the workspace: its region map goes too
+            self._owned.discard(hid)
         for hid in sorted(self.humans):
             if self.owns(hid):
                 self._serve(hid, now, regions=self.params.regions_hz > 0)

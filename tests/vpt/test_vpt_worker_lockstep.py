@@ -206,3 +206,16 @@ def test_a_carried_hologram_changes_the_costs_without_rebuilding_the_room(world:
     assert world.objects["h0"][-1].objects[0].cost > 0.9
     assert w.counters["static_builds"] == 1.0
     assert w.casters.built == 1
+
+
+def test_a_silent_human_stops_being_served_and_is_forgotten(world: World) -> None:
+    w = world.ls.add(VptWorker, "w0", {**PARAMS, "stale_s": 1.0, "forget_s": 5.0})
+    world.head("h0", (0.0, 0.0, 1.6))
+    world.run(0.5)
+    assert world.objects["h0"]
+    world.run(1.0)
+    world.clear()
+    world.run(2.0)
+    assert not world.objects.get("h0")  # stale: not served
+    world.run(5.0)
+    assert "h0" not in w.humans
