@@ -219,3 +219,14 @@ def test_a_silent_human_stops_being_served_and_is_forgotten(world: World) -> Non
     assert not world.objects.get("h0")  # stale: not served
     world.run(5.0)
     assert "h0" not in w.humans
+
+
+def test_the_numpy_backend_serves_the_same_objects(world: World) -> None:
+    world.ls.add(VptWorker, "w0", {**PARAMS, "backend": "numpy", "regions_hz": 0.0})
+    world.mesh("h0", room_with_table())
+    world.holograms({"under": (2.0, 0.0, 0.2), "ahead": (1.0, 0.5, 1.6)})
+    world.head("h0", (0.0, 0.0, 1.7))
+    world.run(0.5)
+    got = {o.hologram_id: o for o in world.objects["h0"][-1].objects}
+    assert got["under"].occluded and not got["ahead"].occluded
+    assert world.ls.node("w0").counters["static_builds"] == 1.0
