@@ -31,15 +31,19 @@ Decision, at ``rate_hz``:
    robot at ``carry_height``, ``HologramMove`` at ``move_hz``) to the table,
    put it on a free spot of the table and release it.
 
-The map (``map``: a scenario name or file) stands for the robot's prebuilt
-map of the room (the paper's RTAB-Map): its real surfaces and the table the
-game collects onto.
+The occupancy grid comes from ``map_source``: ``map`` (default: the real
+surfaces of ``map``, a scenario name or file standing for the robot's
+prebuilt map of the room, the paper's RTAB-Map) or ``spatial-mesh`` (the
+headsets' spatial-mapping mesh from ``human/*/mesh``, moved into ``map`` with
+that human's ``human/*/alignment`` when it is in the headset's world; the
+agent waits for one). The table the game collects onto is ``table``
+(``[cx, cy, sx, sy, height, yaw_deg]``) or, when empty, the map's.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
@@ -56,6 +60,7 @@ from sarw_edge.planning.planner import planner_by_name
 from sarw_edge.planning.priority import combine_views
 from sarw_edge.protocol.frames import (
     AgentKind,
+    Alignment,
     Frame,
     GameEvent,
     HologramMove,
@@ -63,11 +68,12 @@ from sarw_edge.protocol.frames import (
     Pose,
     RobotCommand,
     RobotPose,
+    SpatialMesh,
     VptObject,
     VptObjects,
 )
-from sarw_edge.sim.scenario import load_scenario
-from sarw_edge.sim.world import World
+from sarw_edge.sim.scenario import FurnitureKind, FurnitureSpec, load_scenario
+from sarw_edge.sim.world import World, on_table, table_slot
 
 FloatArray = NDArray[np.float64]
 
@@ -106,6 +112,10 @@ class RobotAgentParams:
     reach_margin: float = 0.03
     #: act only after a ``game/events`` ``start`` (a game's rule), else at once
     wait_for_start: bool = False
+    #: "map" or "spatial-mesh" (see the module docstring)
+    map_source: str = "map"
+    #: the drop table ``[cx, cy, sx, sy, height, yaw_deg]``; empty: the map's
+    table: list[float] = field(default_factory=list)
 
 
 class RobotAgent(Node[RobotAgentParams]):
@@ -116,12 +126,32 @@ class RobotAgent(Node[RobotAgentParams]):
         p = self.params
         if p.rate_hz <= 0:
             raise ConfigError(f"rate_hz: expected > 0, got {p.rate_hz}", field="rate_hz")
-        self.world = World.build(load_scenario(p.map))
-        mesh = self.world.room_mesh
-        raw = OccupancyGrid.from_mesh(self.world.bounds, p.grid_resolution, mesh.vertices, mesh.faces, p.z_band)
-        # the table and furniture footprints are in the map's mesh; also block their inside
-        raw = raw.union(OccupancyGrid.from_boxes(self.world.bounds, p.grid_resolution, self.world.footprints()))
-        self.grid = raw.inflate(p.robot_radius + p.inflation_margin)
+        if p.map_source not in ("map", "spatial-mesh"):
+            raise ConfigError(f"map_source: expected 'map' or 'spatial-mesh', got {p.map_source!r}", field="map_source")
+        self.world = World.build(load_scenario(p.map)) if p.map else None
+        if p.table:
+            if len(p.table) != 6:
+                raise ConfigError(f"table: expected [cx, cy, sx, sy, height, yaw_deg], got {p.table}", field="table")
+            cx, cy, sx, sy, h, yaw = p.table
+            self.drop = FurnitureSpec("table", FurnitureKind.TABLE, (cx, cy), (sx, sy, h), yaw)
+        elif self.world is not None:
+            self.drop = self.world.table
+        else:
+            raise ConfigError("table: needed when no map is given", field="table")
+        self.n_slots = len(self.world.scenario.holograms) if self.world is not None else 8
+        self.grid: OccupancyGrid | None = None
+        self.alignments: dict[str, FloatArray] = {}
+        if p.map_source == "map":
+            if self.world is None:
+                raise ConfigError("map: needed with map_source 'map'", field="map")
+            mesh = self.world.room_mesh
+            raw = OccupancyGrid.from_mesh(self.world.bounds, p.grid_resolution, mesh.vertices, mesh.faces, p.z_band)
+            # furniture footprints: also block their inside (the map knows them as solid)
+            raw = raw.union(OccupancyGrid.from_boxes(self.world.bounds, p.grid_resolution, self.world.footprints()))
+            self.grid = raw.inflate(p.robot_radius + p.inflation_margin)
+        else:
+            self.subscribe(self.pattern("human.mesh"), SpatialMesh, self.on_mesh)
+            self.subscribe(self.pattern("human.alignment"), Alignment, self.on_alignment)
         self.planner = planner_by_name(p.planner)
         self.rule = GroundRule(radius=p.sphere_radius)
         self.models = ModelCache()
@@ -156,6 +186,27 @@ class RobotAgent(Node[RobotAgentParams]):
         self.robots[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
         if frame.robot_id == self.params.robot_id:
             self.pose = matrix_from_pose_msg(frame.pose)
+
+    def on_alignment(self, key: str, frame: Alignment) -> None:
+        self.alignments[frame.human_id] = matrix_from_pose_msg(frame.transform)
+
+    def on_mesh(self, key: str, frame: SpatialMesh) -> None:
+        """Build the grid from a spatial-mapping mesh (moved into ``map``)."""
+        v = np.asarray(frame.vertices, dtype=np.float64)
+        if frame.header.frame_id != "map":
+            T = self.alignments.get(frame.human_id)
+            if T is None:
+                self.count("meshes_waiting_alignment")
+                return
+            v = v @ T[:3, :3].T + T[:3, 3]
+        if len(v) == 0:
+            return
+        p = self.params
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        bounds = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+        raw = OccupancyGrid.from_mesh(bounds, p.grid_resolution, v, frame.faces, p.z_band)
+        self.grid = raw.inflate(p.robot_radius + p.inflation_margin)
+        self.count("meshes")
 
     def on_game(self, key: str, ev: GameEvent) -> None:
         if ev.kind == "start":
@@ -252,7 +303,7 @@ class RobotAgent(Node[RobotAgentParams]):
         )
 
     def _plan_to(self, goal: tuple[float, float], goal_id: str, now: float) -> bool:
-        assert self.pose is not None
+        assert self.pose is not None and self.grid is not None
         start = (float(self.pose[0, 3]), float(self.pose[1, 3]))
         try:
             path = self.planner.plan(self.grid, start, goal)
@@ -265,7 +316,7 @@ class RobotAgent(Node[RobotAgentParams]):
     def _approach(self, hid: str) -> tuple[float, float] | None:
         """A free spot from which the interaction rule fires, nearest the robot."""
         sph = self._sphere(hid)
-        if sph is None or self.pose is None:
+        if sph is None or self.pose is None or self.grid is None:
             return None
         c, r = sph
         centre = self.table.matrix(hid) @ np.append(c, 1.0)
@@ -280,20 +331,21 @@ class RobotAgent(Node[RobotAgentParams]):
         on = [
             self.table.position(h)
             for h in self.table.states
-            if h != hid and self.world.on_table(self.table.position(h))
+            if h != hid and on_table(self.drop, self.table.position(h))
         ]
-        n = len(self.world.scenario.holograms)
+        n = self.n_slots
         yaw = 0.0 if self.pose is None else math.atan2(self.pose[1, 0], self.pose[0, 0])
         for k in reversed(range(n)):  # robots fill the table from the other end than humans
-            p = np.asarray(self.world.table_slot(k, n))
+            p = np.asarray(table_slot(self.drop, k, n))
             if all(math.hypot(*(p[:2] - q[:2])) > 0.12 for q in on):
                 return pose_msg_from_matrix(matrix_from_yaw(yaw, p))
-        return pose_msg_from_matrix(matrix_from_yaw(yaw, self.world.table_slot(n - 1, n)))
+        return pose_msg_from_matrix(matrix_from_yaw(yaw, table_slot(self.drop, n - 1, n)))
 
     def _go_to_table(self, now: float) -> None:
         if self.pose is None:
             return
-        t = self.world.table
+        t = self.drop
+        assert self.grid is not None
         cells = self.grid.free_cells_within(t.center[0], t.center[1], max(t.size[:2]) / 2 + 0.45)
         if len(cells) == 0:
             cells = self.grid.free_cells_within(t.center[0], t.center[1], 2.0)
@@ -310,7 +362,7 @@ class RobotAgent(Node[RobotAgentParams]):
             hid
             for hid, s in self.table.states.items()
             if s.owner in ("", self.params.robot_id)
-            and not self.world.on_table(self.table.position(hid))
+            and not on_table(self.drop, self.table.position(hid))
             and now - self.refused.get(hid, -math.inf) > self.params.backoff_s
             and self._sphere(hid) is not None
         ]
@@ -338,7 +390,7 @@ class RobotAgent(Node[RobotAgentParams]):
 
     def tick(self, now: float) -> None:
         self.claims.tick(now)
-        if self.pose is None or not self.active:
+        if self.pose is None or not self.active or self.grid is None:
             return
         if self.carry.state is CarryState.CARRYING:
             pose = self.carry.follow(self.pose, now)

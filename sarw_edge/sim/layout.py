@@ -75,12 +75,14 @@ def game_nodes(
     time_limit_s: float = 900.0,
     finish: bool = False,
     camera_mount: tuple[float, ...] = CAMERA_MOUNT,
+    agent_params: dict[str, Any] | None = None,
 ) -> list[NodeSpec]:
     """The nodes of one game. ``scenario_ref`` is how nodes load the scenario
     (a built-in name or a path). ``aligned_headsets``: the headsets publish
     ``head_map`` themselves (no alignment node); otherwise the ``alignment``
     node estimates each headset's ``T_map_holo`` from the robots' sightings
-    (keypoints at ``rates.keypoints_hz``, at least 5 Hz)."""
+    (keypoints at ``rates.keypoints_hz``, at least 5 Hz). ``agent_params``
+    override the robot agents' parameters."""
     holos = [
         {
             "id": h.id,
@@ -156,6 +158,7 @@ def game_nodes(
                     "rate_hz": rates.agent_hz,
                     "move_hz": rates.move_hz,
                     "wait_for_start": referee,
+                    **(agent_params or {}),
                 },
             )
         )

@@ -154,6 +154,7 @@ def run_game(
     group: str = "",
     index: int = 0,
     alignment: bool = False,
+    agent_params: dict[str, Any] | None = None,
 ) -> Trial:
     """Play one game under the lockstep driver; return its record. With
     ``alignment`` the headsets report in their own worlds and the alignment

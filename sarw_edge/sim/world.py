@@ -77,6 +77,37 @@ def footprint(f: FurnitureSpec) -> tuple[float, float, float, float]:
     return (float(p[:, 0].min()), float(p[:, 1].min()), float(p[:, 0].max()), float(p[:, 1].max()))
 
 
+def on_table(
+    table: FurnitureSpec, position: tuple[float, float, float] | NDArray[np.float64], margin: float = 0.05
+) -> bool:
+    """Whether a hologram whose origin (bottom centre) is at ``position`` rests
+    on (or just above, within 0.5 m) the top of ``table``."""
+    t = table
+    p = np.asarray(position, dtype=np.float64)
+    yaw = math.radians(t.yaw_deg)
+    d = p[:2] - np.asarray(t.center)
+    lx = d[0] * math.cos(yaw) + d[1] * math.sin(yaw)
+    ly = -d[0] * math.sin(yaw) + d[1] * math.cos(yaw)
+    inside = abs(lx) <= t.size[0] / 2 + margin and abs(ly) <= t.size[1] / 2 + margin
+    top = t.size[2]
+    return bool(inside and top - margin <= p[2] <= top + 0.5)
+
+
+def table_slot(table: FurnitureSpec, index: int, n: int) -> tuple[float, float, float]:
+    """Where the ``index``-th of ``n`` collected holograms is put down (its
+    bottom centre): a row-major lattice over the table top."""
+    t = table
+    cols = max(1, math.ceil(math.sqrt(n * t.size[0] / max(t.size[1], 1e-6))))
+    rows = max(1, math.ceil(n / cols))
+    i, j = index % cols, (index // cols) % rows
+    lx = (i + 0.5) / cols * t.size[0] - t.size[0] / 2
+    ly = (j + 0.5) / rows * t.size[1] - t.size[1] / 2
+    yaw = math.radians(t.yaw_deg)
+    x = t.center[0] + lx * math.cos(yaw) - ly * math.sin(yaw)
+    y = t.center[1] + lx * math.sin(yaw) + ly * math.cos(yaw)
+    return (x, y, t.size[2])
+
+
 def load_hologram_model(h: HologramSpec) -> HologramModel:
     """The model of a hologram: a game model's checked-in bytes, or a file."""
     if h.model in GAME_MESHES:
@@ -152,28 +183,11 @@ class World:
     def on_table(self, position: tuple[float, float, float] | NDArray[np.float64], margin: float = 0.05) -> bool:
         """Whether a hologram whose origin (bottom centre) is at ``position``
         rests on (or just above) the table top."""
-        t = self.table
-        p = np.asarray(position, dtype=np.float64)
-        yaw = math.radians(t.yaw_deg)
-        d = p[:2] - np.asarray(t.center)
-        lx = d[0] * math.cos(yaw) + d[1] * math.sin(yaw)
-        ly = -d[0] * math.sin(yaw) + d[1] * math.cos(yaw)
-        inside = abs(lx) <= t.size[0] / 2 + margin and abs(ly) <= t.size[1] / 2 + margin
-        return bool(inside and self.table_top_z - margin <= p[2] <= self.table_top_z + 0.5)
+        return on_table(self.table, position, margin)
 
     def table_slot(self, index: int, n: int) -> tuple[float, float, float]:
-        """Where the ``index``-th of ``n`` collected holograms is put down (its
-        bottom centre): a row-major lattice over the table top."""
-        t = self.table
-        cols = max(1, math.ceil(math.sqrt(n * t.size[0] / max(t.size[1], 1e-6))))
-        rows = max(1, math.ceil(n / cols))
-        i, j = index % cols, (index // cols) % rows
-        lx = (i + 0.5) / cols * t.size[0] - t.size[0] / 2
-        ly = (j + 0.5) / rows * t.size[1] - t.size[1] / 2
-        yaw = math.radians(t.yaw_deg)
-        x = t.center[0] + lx * math.cos(yaw) - ly * math.sin(yaw)
-        y = t.center[1] + lx * math.sin(yaw) + ly * math.cos(yaw)
-        return (x, y, self.table_top_z)
+        """Where the ``index``-th of ``n`` collected holograms is put down."""
+        return table_slot(self.table, index, n)
 
     def table_approach(self, radius: float, frm: tuple[float, float]) -> tuple[float, float]:
         """The standing point next to the table nearest to ``frm`` for a body of

@@ -178,3 +178,15 @@ def test_a_game_with_the_alignment_node_in_the_loop() -> None:
     assert tr.reason == "complete"
     assert tr.first_vpt  # head_map came from the alignment, VPT from the worker
     assert tr.conflicts == 0 and tr.foreign_moves == 0
+
+
+def test_the_robot_plans_on_the_headsets_spatial_mesh_without_a_map() -> None:
+    """No prebuilt map: the agent's grid comes from the spatial-mapping mesh
+    the headset publishes, and the table from its parameters."""
+    sc = load_scenario("compact-1h1r")
+    t = sc.furniture_named("table")
+    agent = {"map": "", "map_source": "spatial-mesh", "table": [*t.center, t.size[0], t.size[1], t.size[2], t.yaw_deg]}
+    tr = run_game(sc, "compact-1h1r", seed=4, agent_params=agent)
+    assert tr.reason == "complete"
+    assert any(a == "r1" for a in tr.collected_by.values())
+    assert tr.conflicts == 0 and tr.foreign_moves == 0
