@@ -7,8 +7,8 @@ Each sample covers a square of ``2 r + 1`` pixels, ``r`` from its footprint
 ``fx * spacing / z`` (so a near hologram has no holes and a far one costs
 little); all samples of all holograms and all their splat offsets are
 candidates; the nearest candidate of each pixel wins (``np.minimum.at`` on a
-z-buffer of 64-bit keys, depth bits above the sample's index, so the winner
-is read from the buffer itself), and is then hidden when the real depth there is known and
+z-buffer of 32-bit keys, quantised depth above the sample's index, so the
+winner is read from the buffer itself), and is then hidden when the real depth there is known and
 nearer than ``z - depth_tolerance`` (testing the nearest candidate is testing
 them all). Loops run over splat offsets (at most ``(2 max_radius + 1)^2``),
 never over points.
@@ -35,6 +35,9 @@ class SplatParams:
     # about exp(-coverage^2) (random samples), 0.8% at 2.2
     coverage: float = 2.2
     depth_tolerance: float = 0.03  # metres: a real surface this close behind does not hide
+    #: drop samples whose face looks away from the camera (closed meshes: the
+    #: front surface hides them anyway; the headset renders back faces culled too)
+    cull_back_faces: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,22 +52,30 @@ class AugmentedImage:
 
 
 def _stack(
-    placed: Sequence[PlacedHologram],
-) -> tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.uint16], NDArray[np.float32]]:
-    """All samples in the camera frame, colours, labels and per-sample spacing."""
+    placed: Sequence[PlacedHologram], cull: bool
+) -> tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.uint16], NDArray[np.float32], NDArray[np.bool_]]:
+    """All samples in the camera frame, colours, labels, per-sample spacing,
+    and which face the camera (all, without ``cull``)."""
     if not placed:
         return (
             np.zeros((0, 3), np.float32),
             np.zeros((0, 3), np.uint8),
             np.zeros(0, np.uint16),
             np.zeros(0, np.float32),
+            np.zeros(0, np.bool_),
         )
     pts = np.concatenate([p.points_in_camera() for p in placed])
+    if cull:
+        nrm = np.concatenate([p.normals_in_camera() for p in placed])
+        # facing the camera (at the origin): n . p < 0; a margin (0.1 z) keeps the silhouette
+        facing = np.einsum("ij,ij->i", nrm, pts) < np.float32(0.1) * pts[:, 2]
+    else:
+        facing = np.ones(len(pts), np.bool_)
     cols = np.concatenate([p.samples.colors for p in placed])
     sizes = [len(p.samples) for p in placed]
     labels = np.repeat(np.arange(1, len(placed) + 1, dtype=np.uint16), sizes)
     spacing = np.repeat(np.array([p.samples.spacing for p in placed], np.float32), sizes)
-    return pts, cols, labels, spacing
+    return pts, cols, labels, spacing, facing
 
 
 def project_holograms(
@@ -87,9 +98,9 @@ def project_holograms(
     out = np.zeros((h, w, 3), np.uint8) if image is None else image.copy()
     labels = np.zeros((h, w), np.uint16)
     drawn = np.zeros(len(placed) + 1, np.int64)
-    pts, cols, labs, spacing = _stack(placed)
+    pts, cols, labs, spacing, facing = _stack(placed, params.cull_back_faces)
     z32 = pts[:, 2]
-    front = z32 > params.near
+    front = (z32 > params.near) & facing
     if not front.any():
         return AugmentedImage(out, labels, [p.hologram_id for p in placed], drawn[1:])
     uv, _ = camera.project(pts)
@@ -100,8 +111,7 @@ def project_holograms(
         foot = np.where(front, camera.fx * spacing / z32, 0.0)
     radius = np.clip(np.ceil((params.coverage * foot - 1.0) / 2.0), 0, params.max_radius).astype(np.int64)
     # keep samples in front whose splat touches the image, largest splats
-    # first (so "radius >= r" is a prefix); a padded z-buffer (pad 2 *
-    # max_radius) then takes every candidate without bounds checks
+    # first (so "radius >= r" is a prefix)
     on = front & (ui + radius >= 0) & (ui - radius < w) & (vi + radius >= 0) & (vi - radius < h)
     sel = np.flatnonzero(on)
     if sel.size == 0:
@@ -109,32 +119,43 @@ def project_holograms(
     order = sel[np.argsort(-radius[sel], kind="stable")]
     radius = radius[order]
     zo = z32[order]
-    pad = 2 * params.max_radius
-    wp, hp = w + 2 * pad, h + 2 * pad
-    base = ((vi[order] + pad) * wp + (ui[order] + pad)).astype(np.int32)
+    # the z-buffer covers only the samples' bounding box, padded by their
+    # largest splat (so every candidate lands in it without bounds checks)
+    pad = int(radius[0])
+    us, vs = ui[order], vi[order]
+    u0, v0 = int(us.min()) - pad, int(vs.min()) - pad
+    wp = int(us.max()) + pad - u0 + 1
+    hp = int(vs.max()) + pad - v0 + 1
+    base = ((vs - v0) * wp + (us - u0)).astype(np.int32)
     n_at_least = np.searchsorted(-radius, -np.arange(params.max_radius + 1), side="right")
     rmax = int(radius[0])
-    # z-buffer of keys (z's float bits above the sample's position in the
-    # order): the minimum key is the nearest sample, and names it
-    key = (zo.astype(np.float32).view(np.uint32).astype(np.uint64) << np.uint64(32)) | np.arange(
-        radius.size, dtype=np.uint64
-    )
+    # z-buffer of 32-bit keys: the depth quantised over the samples' range in
+    # the high bits, the sample's position in the order in the low bits; the
+    # minimum key is the nearest sample, and names it (depth steps of
+    # (z_max - z_min) / 2^(32 - bits), under 2 mm for a 5 m range and a
+    # million samples)
+    bits = max(1, int(radius.size - 1).bit_length())
+    levels = (1 << (32 - bits)) - 1
+    z_lo, z_hi = float(zo.min()), float(zo.max())
+    scale = levels / (z_hi - z_lo) if z_hi > z_lo else 0.0
+    zq = np.minimum((zo.astype(np.float64) - z_lo) * scale, levels).astype(np.uint32)
+    key = (zq << np.uint32(bits)) | np.arange(radius.size, dtype=np.uint32)
     pieces_pix: list[NDArray[np.int32]] = []
-    pieces_key: list[NDArray[np.uint64]] = []
+    pieces_key: list[NDArray[np.uint32]] = []
     for dy in range(-rmax, rmax + 1):  # a loop over splat offsets, vectorised over samples
         for dx in range(-rmax, rmax + 1):
             k = int(n_at_least[max(abs(dx), abs(dy))])
             pieces_pix.append(base[:k] + np.int32(dy * wp + dx))
             pieces_key.append(key[:k])
-    empty = np.iinfo(np.uint64).max
-    zbuf = np.full(hp * wp, empty, np.uint64)
+    empty = np.iinfo(np.uint32).max
+    zbuf = np.full(hp * wp, empty, np.uint32)
     np.minimum.at(zbuf, np.concatenate(pieces_pix), np.concatenate(pieces_key))
     pix = np.flatnonzero(zbuf != empty)
-    idx = order[(zbuf[pix] & np.uint64(0xFFFFFFFF)).astype(np.int64)]  # indices into pts, cols, labs
+    idx = order[(zbuf[pix] & np.uint32((1 << bits) - 1)).astype(np.int64)]  # indices into pts, cols, labs
     # back to image pixels; off-image candidates go
     pv, pu = np.divmod(pix, wp)
-    pv -= pad
-    pu -= pad
+    pv += v0
+    pu += u0
     inside = (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
     flat = (pv[inside] * w + pu[inside]).astype(np.int64)
     idx = idx[inside]

@@ -39,6 +39,11 @@ class PlacedHologram:
         out += t
         return out
 
+    def normals_in_camera(self) -> NDArray[np.float32]:
+        """The samples' unit normals in the camera frame, (k, 3) float32."""
+        out: NDArray[np.float32] = self.samples.normals @ self.T_cam_model[:3, :3].astype(np.float32).T
+        return out
+
 
 class ModelSource(Protocol):
     """Models by hash: a ``dict`` or a :class:`~sarw_edge.holograms.cache.ModelCache`."""

@@ -159,3 +159,33 @@ def test_states_without_models_or_removed_are_skipped() -> None:
     ]
     placed, missing = pc.place_holograms(states, {ball.model_hash: ball}, np.eye(4))
     assert [p.hologram_id for p in placed] == ["ok"] and missing == ["f" * 64]
+
+
+def test_depth_order_is_kept_to_the_millimetre() -> None:
+    # two flat squares facing the camera 2 mm apart, and a far hologram widening the depth range
+    def square(color: tuple[int, int, int]) -> h.HologramModel:
+        m = trimesh.Trimesh([[0, -0.1, -0.1], [0, 0.1, -0.1], [0, 0.1, 0.1], [0, -0.1, 0.1]], [[0, 2, 1], [0, 3, 2]])
+        m.visual.face_colors = [*color, 255]
+        return h.model_from_trimesh(m, "ply")
+
+    back, front, far = square((200, 0, 0)), square((0, 200, 0)), _ball(0.3)
+    states = [
+        _state("back", back, g.matrix_from_pose((2.202, 0.0, 1.0), (0, 0, 0, 1))),
+        _state("front", front, g.matrix_from_pose((2.2, 0.0, 1.0), (0, 0, 0, 1))),
+        _state("far", far, g.matrix_from_pose((30.0, 3.0, 1.0), (0, 0, 0, 1))),
+    ]
+    placed = _place(states, [back, front, far], np.eye(4))
+    img = pc.project_holograms(placed, CAM, params=pc.SplatParams(cull_back_faces=False))
+    centre = img.labels[260:280, 470:490]
+    assert float(np.mean(centre == img.label_ids.index("front") + 1)) > 0.99
+
+
+def test_back_faces_are_culled_as_the_headset_renders_them() -> None:
+    m = trimesh.Trimesh([[0, -0.1, -0.1], [0, 0.1, -0.1], [0, 0.1, 0.1], [0, -0.1, 0.1]], [[0, 2, 1], [0, 3, 2]])
+    sheet = h.model_from_trimesh(m, "ply")  # one-sided, its face towards -x
+    toward = _place([_state("s", sheet, g.matrix_from_pose((2.2, 0, 1.0), (0, 0, 0, 1)))], [sheet], np.eye(4))
+    away = _place([_state("s", sheet, g.matrix_from_pose((2.2, 0, 1.0), g.quat_from_yaw(np.pi)))], [sheet], np.eye(4))
+    assert pc.project_holograms(toward, CAM).drawn[0] > 500
+    assert pc.project_holograms(away, CAM).drawn[0] == 0
+    two_sided = pc.SplatParams(cull_back_faces=False)
+    assert pc.project_holograms(away, CAM, params=two_sided).drawn[0] > 500
