@@ -158,6 +158,7 @@ class WebSocketServer:
         self._stop: asyncio.Event | None = None
         self._error: BaseException | None = None
         self._conns: dict[int, _Conn] = {}
+        self._flush_scheduled = False
         self.refused = 0
 
     # ------------------------------------------------------------------ node thread
@@ -250,9 +251,17 @@ class WebSocketServer:
         try:
             fn(self.hub, self.clock())
         finally:
-            self._flush()
+            self._flush_soon()
+
+    def _flush_soon(self) -> None:
+        """Flush once everything ready in this turn of the loop has run: one
+        hand-over of events and one wake-up per writer per burst."""
+        if not self._flush_scheduled and self.loop is not None:
+            self._flush_scheduled = True
+            self.loop.call_soon(self._flush)
 
     def _flush(self) -> None:
+        self._flush_scheduled = False
         ev = self.hub.take_events()
         if ev:
             self.on_events(ev)
@@ -283,7 +292,7 @@ class WebSocketServer:
                     client.receive_text(message, now)
                 else:
                     client.receive_binary(bytes(message), now)
-                self._flush()
+                self._flush_soon()
         except ConnectionClosed:
             pass
         finally:
