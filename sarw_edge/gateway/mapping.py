@@ -14,7 +14,8 @@ In the device file (the gateway node's ``params``)::
       ...
 
 A route's ``topic`` is a template: ``{human_id}`` is filled for every headset,
-``{hologram_id}`` (holograms only) matches one topic segment. Roles:
+``{hologram_id}`` (holograms) or ``{mesh_id}`` (meshes: one topic per surface)
+matches one topic segment. Roles:
 
 =========  ====  ==========================================================
 role       way   meaning
@@ -97,6 +98,9 @@ class HeadsetParams:
     token: str = ""
 
 
+#: the per-item placeholder each role may have in its topic
+_ITEM = {Role.HOLOGRAMS: "{hologram_id}", Role.MESH: "{mesh_id}"}
+
 DEFAULT_ROUTES: tuple[RouteParams, ...] = (
     RouteParams("/{human_id}/head", Role.HEAD, POSE_STAMPED),
     RouteParams("/{human_id}/hologram/{hologram_id}", Role.HOLOGRAMS, POSE_STAMPED),
@@ -117,6 +121,7 @@ class Route:
     axes: Axes
     headset: HeadsetParams
     template: str
+    #: the template has the role's item placeholder ({hologram_id} / {mesh_id})
     per_hologram: bool
 
     @property
@@ -136,7 +141,12 @@ class Bound:
     """A concrete topic resolved to its route (and hologram, for per-hologram topics)."""
 
     route: Route
+    #: the segment matched by the template's placeholder: a hologram id, or a mesh id
     hologram_id: str = ""
+
+    @property
+    def item_id(self) -> str:
+        return self.hologram_id
 
 
 @dataclass
@@ -174,11 +184,18 @@ class Mapping:
         if not rp.topic.startswith("/"):
             raise ConfigError(f"{where}.topic: expected a topic starting with '/', got {rp.topic!r}", field=where)
         topic = rp.topic.replace("{human_id}", hs.human_id)
-        per_holo = "{hologram_id}" in topic
-        if per_holo and (rp.role is not Role.HOLOGRAMS or typ in (TF_MESSAGE,)):
-            raise ConfigError(f"{where}.topic: {{hologram_id}} is for holograms pose routes only", field=where)
-        if re.search(r"{(?!hologram_id})", topic):
-            raise ConfigError(f"{where}.topic: unknown placeholder in {rp.topic!r}", field=where)
+        slot = _ITEM.get(rp.role, "")
+        per_holo = bool(slot) and slot in topic
+        if per_holo and typ == TF_MESSAGE:
+            raise ConfigError(
+                f"{where}.topic: {slot} is for pose routes (TFMessage names holograms itself)", field=where
+            )
+        if re.search(r"{(?!human_id})", topic.replace(slot, "") if slot else topic):
+            raise ConfigError(
+                f"{where}.topic: unknown placeholder in {rp.topic!r} (role {rp.role.value!r} takes "
+                f"{{human_id}}{' and ' + slot if slot else ''})",
+                field=where,
+            )
         if rp.role is Role.HOLOGRAMS and not per_holo and typ not in (TF_MESSAGE, TRANSFORM_STAMPED):
             raise ConfigError(
                 f"{where}: a holograms route without {{hologram_id}} needs TFMessage or TransformStamped "
@@ -188,7 +205,7 @@ class Mapping:
         route = Route(rp.role, typ, rp.axes or hs.axes, hs, topic, per_holo)
         self.routes.append(route)
         if per_holo:
-            rx = re.escape(topic).replace(re.escape("{hologram_id}"), r"(?P<h>[A-Za-z0-9_.~-]+)")
+            rx = re.escape(topic).replace(re.escape(slot), r"(?P<h>[A-Za-z0-9_.~-]+)")
             self.patterns.append((re.compile("^" + rx + "$"), route))
         else:
             if topic in self.exact:

@@ -283,7 +283,13 @@ class Gateway(Node[GatewayParams]):
             self.count("meshes")
             self.publish(
                 self.key("human.mesh", human_id=r.human_id),
-                SpatialMesh(self.header(r.world_frame, now, stream=f"mesh/{r.human_id}"), r.human_id, v, f),
+                SpatialMesh(
+                    self.header(r.world_frame, now, stream=f"mesh/{r.human_id}"),
+                    r.human_id,
+                    v,
+                    f,
+                    keys.check_id(b.item_id, "mesh_id") if b.item_id else "spatial",
+                ),
             )
         elif r.role is Role.CAMERA:
             img = rosmsg.compressed_image_from_msg(ev.msg)

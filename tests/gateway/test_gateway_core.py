@@ -167,3 +167,11 @@ def test_holds_release_disconnect_sticky_and_claim_timeout() -> None:
     assert h.release(1, None, 12.0) == [hd.SendRelease("h1", "alice", "released")]
     assert h.disconnect(2) == [hd.SendRelease("h3", "bob", "disconnected")]
     assert h.granted("h3", "bob", "tok2", 12.1) == []  # too late: nothing held
+
+
+def test_mesh_routes_may_name_surfaces() -> None:
+    m = Mapping.build([HeadsetParams("alice")], [RouteParams("/{human_id}/surfaces/{mesh_id}", Role.MESH)])
+    b = m.resolve("/alice/surfaces/s17")
+    assert b is not None and b.item_id == "s17" and b.route.role is Role.MESH
+    with pytest.raises(ConfigError, match="placeholder"):
+        Mapping.build([HeadsetParams("alice")], [RouteParams("/{human_id}/x/{mesh_id}", Role.HEAD)])
