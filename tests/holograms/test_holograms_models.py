@@ -165,3 +165,19 @@ def test_game_models_are_checked_in_and_match_their_builders() -> None:
         assert 0.03 < model.sphere.radius < 0.2
         assert model.bounds[0][2] == pytest.approx(0.0, abs=1e-9)  # resting on z = 0
         assert len(model.samples(count=4096)) == 4096
+
+
+def test_texture_colours_become_point_colours() -> None:
+    from PIL import Image as PILImage
+
+    m = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    texture = np.zeros((8, 16, 3), np.uint8)
+    texture[:, :8] = (255, 0, 0)  # left half red
+    texture[:, 8:] = (0, 0, 255)  # right half blue
+    uv = np.column_stack([np.where(m.vertices[:, 0] > 0, 0.95, 0.05), np.full(len(m.vertices), 0.5)])
+    m.visual = trimesh.visual.TextureVisuals(uv=uv, image=PILImage.fromarray(texture))
+    model = h.model_from_trimesh(m, "glb")
+    cloud = model.samples(count=3000)
+    side = cloud.points[:, 0]
+    assert np.all(cloud.colors[side < -0.499] == (255, 0, 0))  # the x = -0.5 face: red
+    assert np.all(cloud.colors[side > 0.499] == (0, 0, 255))  # the x = +0.5 face: blue
