@@ -1,0 +1,1 @@
+"""Data shipped with sarw-edge: hologram models and game scenarios."""
