@@ -106,6 +106,8 @@ class _Call:
     deadline: float
     fragment_size: int
     compression: Compression
+    #: held in a pending table (counted in the caller's ``pending_calls``)
+    stored: bool = False
 
 
 class Hub:
@@ -125,7 +127,10 @@ class Hub:
         workspace_service: Callable[[str], bool] | None = None,
         cbor: bool = True,
         rosapi: bool = True,
+        max_per_client: int = 10_000,
     ) -> None:
+        #: bound on each client's subscriptions, advertisements and pending calls
+        self.max_per_client = max_per_client
         self.rosapi = rosapi
         #: topics the workspace serves (mapped topics), reported by ``/rosapi/topics``
         self.known_topics: dict[str, str] = {}
@@ -232,6 +237,8 @@ class Hub:
         elif isinstance(op, ops.Unsubscribe):
             self._unsubscribe(c, op)
         elif isinstance(op, ops.Advertise):
+            if op.topic not in c.advertised and len(c.advertised) >= self.max_per_client:
+                raise ops.OpError(f"field 'topic': at most {self.max_per_client} advertised per client", field="topic")
             c.advertised[op.topic] = op.type
             self.topic_types[op.topic] = op.type
             if op.latch:
@@ -334,6 +341,10 @@ class Hub:
         sub = c.subs.get(op.topic)
         new = sub is None
         if sub is None:
+            if len(c.subs) >= self.max_per_client:
+                raise ops.OpError(
+                    f"field 'topic': at most {self.max_per_client} subscriptions per client", field="topic"
+                )
             sub = c.subs[op.topic] = Subscription(op.topic)
             self.subscribers.setdefault(op.topic, {})[c.id] = sub
         sub.options[op.id] = op
@@ -379,10 +390,17 @@ class Hub:
 
     def _call_service(self, c: ClientSession, op: ops.CallService, now: float) -> None:
         deadline = now + op.timeout if op.timeout > 0 else float("inf")
+        if c.pending_calls >= self.max_per_client:
+            raise ops.OpError(
+                f"field 'service': at most {self.max_per_client} calls pending per client", field="service"
+            )
         provider = self.services.get(op.service)
         if provider is not None and provider[0] in self.clients:
             rid = f"service_request:{op.service}:{next(self._call_ids)}"
-            self._calls[rid] = _Call(c.id, op.id, op.service, provider[0], deadline, op.fragment_size, op.compression)
+            self._calls[rid] = _Call(
+                c.id, op.id, op.service, provider[0], deadline, op.fragment_size, op.compression, stored=True
+            )
+            c.pending_calls += 1
             req = {"op": "call_service", "id": rid, "service": op.service, "args": op.args}
             self.clients[provider[0]].push(dumps(req))
         elif self.rosapi and op.service in _ROSAPI:
@@ -390,7 +408,10 @@ class Hub:
             self._respond(call, True, self._rosapi(op.service, op.args, now))
         elif self._workspace_service(op.service):
             n = next(self._call_ids)
-            self._ws_calls[n] = _Call(c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression)
+            self._ws_calls[n] = _Call(
+                c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression, stored=True
+            )
+            c.pending_calls += 1
             self._events.append(ServiceRequested(n, c.id, op.service, op.args))
         else:
             self._respond(
@@ -443,6 +464,9 @@ class Hub:
         c = self.clients.get(call.caller)
         if c is None:
             return
+        if call.stored:
+            call.stored = False
+            c.pending_calls -= 1
         resp: dict[str, Any] = {"op": "service_response", "service": call.service, "values": values, "result": ok}
         if call.caller_id is not None:
             resp["id"] = call.caller_id

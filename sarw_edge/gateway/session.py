@@ -114,6 +114,8 @@ class ClientSession:
         self.advertised: dict[str, str] = {}
         self.latching: set[str] = set()
         self.services: set[str] = set()
+        #: service calls of this client waiting for an answer
+        self.pending_calls = 0
         self.reassembler = Reassembler(max_message_bytes)
         self.closed = False
         #: a label the adapter may set (peer address), for logs

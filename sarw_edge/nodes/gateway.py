@@ -209,8 +209,10 @@ class Gateway(Node[GatewayParams]):
             pubs = list(self._ev_pubs)
             self._ev_pubs.clear()
             self._ev_posted = False
-        self._on_hub_events(other)
+        # a client's disconnect last: after everything it sent before it
+        self._on_hub_events([e for e in other if not isinstance(e, ClientClosed)])
         self._on_hub_events(list(pubs))
+        self._on_hub_events([e for e in other if isinstance(e, ClientClosed)])
 
     def _on_hub_events(self, events: list[Event]) -> None:
         now = self.clock.now()

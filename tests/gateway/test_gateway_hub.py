@@ -252,3 +252,22 @@ def test_ros_sharp_messages_as_it_serialises_them() -> None:
     assert out[1]["result"] is False and out[1]["id"] == "/nope:2"
     assert not hub.has_subscribers("/unity/pose")
     assert not [e for e in hub.take_events() if isinstance(e, ClientError)]
+
+
+def test_per_client_bounds_on_subscriptions_and_pending_calls() -> None:
+    hub = Hub(max_per_client=3, workspace_service=lambda s: s == "/slow")
+    c = hub.open_client()
+    send(c, op="set_level", level="error")
+    for i in range(4):
+        send(c, op="subscribe", topic=f"/t{i}")
+    assert len(c.subs) == 3 and "at most 3" in got(c)[0]["msg"]
+    for i in range(4):
+        send(c, op="call_service", service="/slow", id=i)
+    assert c.pending_calls == 3
+    (err,) = got(c)
+    assert err["op"] == "status" and err["id"] == 3
+    ev = [e for e in hub.take_events() if isinstance(e, ServiceRequested)]
+    hub.reply_service(ev[0].call_id, True, {})
+    assert c.pending_calls == 2
+    send(c, op="call_service", service="/slow", id=9)
+    assert c.pending_calls == 3
