@@ -21,7 +21,9 @@ each line's ``faces``), and hologram models loaded through
   does on every turn; ``from_scratch`` adds the static voxel classes
   (occupied, mapped) rebuilt too.
 * ``vpt_workers_speedup``: region maps per second from 2 worker processes
-  over 1 (8 humans whose eyes keep moving, so every map is recast).
+  over 1 (8 humans whose eyes keep moving, so every map is recast; counted
+  from the workers' health counters). ``cores_used_N`` is the workers' CPU
+  seconds per wall second: on a shared machine the speedup is bounded by it.
 * ``vpt_failover_ms``: a worker SIGKILLed until every one of its humans got
   VptObjects from the other (median of 3; ``max`` in the line).
 
@@ -62,6 +64,7 @@ from sarw_edge.protocol.frames import (  # noqa: E402
     HologramState,
     HologramStates,
     ModelBlob,
+    NodeHealth,
     Pose,
     SpatialMesh,
     VptObjects,
@@ -340,7 +343,7 @@ class Harness:
     """A router, a driver bus (head poses, holograms, the spatial mesh, a model
     queryable) and vpt-worker processes."""
 
-    def __init__(self, ws: str, humans: list[str]) -> None:
+    def __init__(self, ws: str, humans: list[str], receive_regions: bool = True) -> None:
         from tests.support.procs import free_port, open_test_bus, zenoh_router
 
         self.ws = ws
@@ -357,7 +360,11 @@ class Harness:
         self.objects: dict[str, list[tuple[float, VptObjects]]] = defaultdict(list)
         self.regions = 0
         self.bus.subscribe(keys.pattern(ws, "human.vpt.objects"), self._on_objects, VptObjects)
-        self.bus.subscribe(keys.pattern(ws, "human.vpt.regions"), self._on_regions, VptRegions)
+        if receive_regions:
+            self.bus.subscribe(keys.pattern(ws, "human.vpt.regions"), self._on_regions, VptRegions)
+        #: worker -> [(uptime_s, region maps cast so far)] from its health frames
+        self.casts: dict[str, list[tuple[float, float]]] = defaultdict(list)
+        self.bus.subscribe(keys.pattern(ws, "health"), self._on_health, NodeHealth)
         self.procs: dict[str, Any] = {}
         self._last = 0.0
         self._last_mesh = 0.0
@@ -372,6 +379,9 @@ class Harness:
 
     def _on_regions(self, key: str, f: VptRegions) -> None:
         self.regions += 1
+
+    def _on_health(self, key: str, f: NodeHealth) -> None:
+        self.casts[f.node_id].append((f.uptime_s, f.counters.get("regions_cast", 0.0)))
 
     def spawn(self, worker: str, params: dict[str, Any]) -> None:
         from tests.support.procs import spawn_node
@@ -459,7 +469,9 @@ def bench_speedup() -> None:
     rates: dict[int, float] = {}
     cpu: dict[int, float] = {}
     for n in (1, 2):
-        hz = Harness(f"vs{n}", humans)
+        # the maps are counted from the workers' health counters, so the
+        # driver (which shares the 2 cores) does not receive 180 kB frames
+        hz = Harness(f"vs{n}", humans, receive_regions=False)
         try:
             workers = {f"w{i}" for i in range(n)}
             for w in sorted(workers):
@@ -469,11 +481,17 @@ def bench_speedup() -> None:
                 return
             hz.run(2.0)  # warm: meshes built, models loaded
             pids = [p.pid for p in hz.procs.values()]
-            r0, t0, c0 = hz.regions, time.monotonic(), cpu_seconds(pids)
+            mark = {w: len(hz.casts[w]) for w in workers}
+            t0, c0 = time.monotonic(), cpu_seconds(pids)
             hz.run(8.0)
             wall = time.monotonic() - t0
-            rates[n] = (hz.regions - r0) / wall
             cpu[n] = (cpu_seconds(pids) - c0) / wall
+            rate = 0.0
+            for w in workers:
+                seen = hz.casts[w][max(0, mark[w] - 1) :]
+                (u0, k0), (u1, k1) = seen[0], seen[-1]
+                rate += (k1 - k0) / max(u1 - u0, 1e-9)
+            rates[n] = rate
         finally:
             hz.close()
     emit(
