@@ -22,8 +22,8 @@ nothing.
 Use (everything in ``map``; ``R_map_head`` (3, 3) has the facing direction as
 its first column)::
 
-    from sarw_edge.vpt import (StaticScene, make_hologram, object_vpt,
-                               RegionMap, room_grid, HOLOLENS1, make_caster)
+    from sarw_edge.vpt import (StaticScene, make_hologram, object_vpt, RegionMap,
+                               RegionStatic, room_grid, HOLOLENS1, make_caster)
 
     scene = StaticScene.build(room_vertices, room_faces)        # backend="auto"
     cup = make_hologram("cup", R_map_model, t_map_model, sphere_center_model,
@@ -34,6 +34,14 @@ its first column)::
     regions = RegionMap(room_grid(scene, 0.1), scene, HOLOLENS1)
     regions.set_holograms([cup])                # only a change recasts (holograms)
     r = regions.update(eye, R_map_head)         # r.grid (nx, ny, nz), r.floor (nx, ny)
+    # several humans in one room: build the eye-independent part once
+    static = RegionStatic.build(grid, scene)
+    maps = {h: RegionMap(grid, scene, HOLOLENS1, static=static) for h in humans}
+
+Backends: ``make_caster(v, f, "embree" | "numpy" | "auto")``; a caster answers
+``first_hit_distance(origins, dirs)``, ``occluded(origins, targets, margin)``
+and ``occluded_rays(origins, dirs, limits)``. Any object with those methods
+(a :class:`~sarw_edge.vpt.raycast.RayCaster`) can stand in for either.
 
 From the hologram table: :func:`~sarw_edge.vpt.models.hologram_from_state`
 (a HologramState and its loaded HologramModel, with a
