@@ -19,7 +19,18 @@ What flows (see :mod:`sarw_edge.gateway.mapping` for the device file):
   (:class:`Holds`), converted to ``map``, sent as HologramMove;
 * unmapped topics -> other clients, and over zenoh as RosMessage under
   ``sarw/<ws>/ros/<topic>`` (a gateway ignores its own echo);
-* services ``<services_prefix>/claim``, ``/release``, ``/list_holograms``.
+* services ``<services_prefix>/claim``, ``/release``, ``/list_holograms``
+  (and rosapi's ``topics``, ``topic_type``, ``services``, ``get_time``).
+
+Security: ``tokens`` (any human) and each headset's own ``token`` (its
+connection may publish on that human's topics only) from the URL query or a
+Bearer header; TLS with ``tls_cert`` / ``tls_key``. Limits: ``queue_limit``
+per client, ``max_message_bytes`` per frame (and per reassembled message),
+``event_limit`` publications waiting for the node thread; pings every
+``ping_interval_s``.
+
+Run one: ``sarw-edge node gateway --id gw --workspace lab --params
+'{"headsets": [{"human_id": "alice"}]}'`` or ``sarw-edge up deploy/gateway.yaml``.
 """
 
 from __future__ import annotations
