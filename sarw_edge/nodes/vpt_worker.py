@@ -108,7 +108,9 @@ class VptWorkerParams:
     older than this are not served. ``model_retry_s``: wait before asking
     again for a model that did not come. ``announce_s``: period of this
     worker's presence re-announcement (besides the one answering a newcomer).
-    ``forget_s``: a human unheard for this long is dropped with its caches."""
+    ``forget_s``: a human unheard for this long is dropped with its caches.
+    ``align_tol_m``, ``align_tol_deg``: how far a headset's alignment must move
+    before its headset-frame mesh is moved (and its BVH rebuilt)."""
 
     objects_hz: float = 10.0
     regions_hz: float = 2.0
@@ -126,6 +128,8 @@ class VptWorkerParams:
     model_timeout_s: float = 2.0
     announce_s: float = 5.0
     forget_s: float = 60.0
+    align_tol_m: float = 0.02
+    align_tol_deg: float = 0.5
 
 
 @dataclass
@@ -292,7 +296,18 @@ class VptWorker(Node[VptWorkerParams]):
                 self.count("models_loaded")
 
     def on_alignment(self, key: str, frame: Alignment) -> None:
-        self.alignments[frame.human_id] = matrix_from_pose_msg(frame.transform)
+        """Keep the alignment used for a headset-frame mesh until it moves by
+        more than ``align_tol_m`` / ``align_tol_deg``: alignments arrive with
+        every sighting and each mesh rebuild costs a BVH build."""
+        T = matrix_from_pose_msg(frame.transform)
+        old = self.alignments.get(frame.human_id)
+        if old is not None:
+            dt = float(np.linalg.norm(T[:3, 3] - old[:3, 3]))
+            cos = (float(np.trace(old[:3, :3].T @ T[:3, :3])) - 1.0) / 2.0
+            da = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+            if dt <= self.params.align_tol_m and da <= self.params.align_tol_deg:
+                return
+        self.alignments[frame.human_id] = T
         if any(part.frame_id != "map" for part in self.meshes.get(frame.human_id, {}).values()):
             self._mesh_changed(frame.human_id)
 

@@ -183,6 +183,13 @@ def test_a_mesh_in_the_headset_world_waits_for_the_alignment(world: World) -> No
     scene = w.scene_for("h0")
     assert scene is not None
     np.testing.assert_allclose(scene[2].bounds, [[-3.02, -3.02, -0.02], [3.02, 3.02, 2.52]], atol=1e-3)
+    # a new sighting 5 mm away: the mesh is not moved again
+    world.send(
+        keys.key(WS, "human.alignment", human_id="h0"),
+        Alignment(Header(1.0, "map", "test"), "h0", Pose((10.005, 0.0, 0.0)), 1.0),
+    )
+    world.run(0.5)
+    assert w.counters["static_builds"] == 1.0
 
 
 def test_a_carried_hologram_changes_the_costs_without_rebuilding_the_room(world: World) -> None:
