@@ -388,9 +388,11 @@ class Harness:
 
         self.procs[worker] = spawn_node("vpt-worker", worker, self.port, params, self.ws)
 
-    def pump(self, rate: float = 50.0, move: bool = True) -> None:
+    def pump(self, rate: float = 50.0, move: bool = True, resend: bool = True) -> None:
+        """Head poses at ``rate``; with ``resend`` the 9 MB spatial mesh and the
+        hologram states every 2 s too (for workers that join late)."""
         now = time.monotonic()
-        if now - self._last_mesh > 2.0:
+        if resend and now - self._last_mesh > 2.0:
             self._last_mesh = now
             v = np.asarray(self.room.vertices, dtype="<f4")
             f = np.asarray(self.room.faces, dtype="<u4")
@@ -483,7 +485,7 @@ def bench_speedup() -> None:
             pids = [p.pid for p in hz.procs.values()]
             mark = {w: len(hz.casts[w]) for w in workers}
             t0, c0 = time.monotonic(), cpu_seconds(pids)
-            hz.run(8.0)
+            hz.run(8.0, resend=False)  # every worker has the mesh: do not load the cores with it
             wall = time.monotonic() - t0
             cpu[n] = (cpu_seconds(pids) - c0) / wall
             rate = 0.0
