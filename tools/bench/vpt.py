@@ -508,6 +508,8 @@ def bench_speedup() -> None:
         cores_used_2=round(cpu[2], 2),
         maps_per_cpu_s_1=round(rates[1] / max(cpu[1], 1e-9), 1),
         maps_per_cpu_s_2=round(rates[2] / max(cpu[2], 1e-9), 1),
+        load_avg_1min=round(os.getloadavg()[0], 2),
+        cpus=os.cpu_count(),
         note="cores_used: worker CPU seconds per wall second; on a shared machine the speedup is bounded by it",
     )
 
