@@ -159,6 +159,8 @@ class WebSocketServer:
         self._error: BaseException | None = None
         self._conns: dict[int, _Conn] = {}
         self._flush_scheduled = False
+        #: websockets' send_context (>= 14) lets the writer frame a burst at once
+        self._batched = hasattr(ServerConnection, "send_context")
         self.refused = 0
 
     # ------------------------------------------------------------------ node thread
@@ -307,10 +309,24 @@ class WebSocketServer:
             while True:
                 await conn.wake.wait()
                 conn.wake.clear()
-                for item in client.data_to_send():
-                    await ws.send(item)
+                items = client.data_to_send()
+                if self._batched and len(items) > 1:
+                    await self._send_batch(ws, items)
+                else:
+                    for item in items:
+                        await ws.send(item)
         except ConnectionClosed:
             pass
+
+    async def _send_batch(self, ws: ServerConnection, items: list[str | bytes]) -> None:
+        """Many frames under one send context (one flow-control wait), as
+        websockets' own ``send`` does for one; the frames are the same."""
+        async with ws.send_context():
+            for item in items:
+                if isinstance(item, str):
+                    ws.protocol.send_text(item.encode())
+                else:
+                    ws.protocol.send_binary(item)
 
     def stats(self) -> dict[str, Any]:
         return {"connections": len(self._conns), "refused": self.refused}
