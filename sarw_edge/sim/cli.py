@@ -39,6 +39,12 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument(
         "--alignment", action="store_true", help="run the alignment node (headsets in their own worlds; slower)"
     )
+    st.add_argument(
+        "--robot-max-speed",
+        type=float,
+        default=0.0,
+        help="cap the robot's speed (m/s; 0: the TurtleBot2's 0.7) for a sensitivity run",
+    )
     gm = sub.add_parser("game", help="play one game under the lockstep driver and print it")
     gm.add_argument("--scenario", default="paper-1h1r")
     gm.add_argument("--seed", type=int, default=1)
@@ -60,8 +66,14 @@ def _study(ns: argparse.Namespace) -> int:
     if ns.trials < 1:
         print("error: --trials: expected at least 1", file=sys.stderr)
         return 2
+    agent = {"max_speed": ns.robot_max_speed} if ns.robot_max_speed > 0 else {}
     cfg = StudyConfig(
-        trials=ns.trials, seed=ns.seed, scenario=ns.scenario, time_limit_s=ns.time_limit, alignment=ns.alignment
+        trials=ns.trials,
+        seed=ns.seed,
+        scenario=ns.scenario,
+        time_limit_s=ns.time_limit,
+        alignment=ns.alignment,
+        agent_params=agent,
     )
     results = run_study(cfg, ns.out, None if ns.no_progress else stderr)
     print(table(results))

@@ -143,6 +143,7 @@ class Trial:
     conflicts: int = 0
     foreign_moves: int = 0
     sim_steps: int = 0
+    agent_counters: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def run_game(
@@ -163,9 +164,15 @@ def run_game(
     try:
         rec = ls.add(Recorder, "recorder")
         nodes: dict[str, Node[Any]] = {}
-        for spec in game_nodes(
-            scenario, scenario_ref, rates, aligned_headsets=not alignment, time_limit_s=time_limit_s
-        ):
+        specs = game_nodes(
+            scenario,
+            scenario_ref,
+            rates,
+            aligned_headsets=not alignment,
+            time_limit_s=time_limit_s,
+            agent_params=agent_params,
+        )
+        for spec in specs:
             nodes[spec.id] = ls.add(node_class(spec.kind), spec.id, spec.params)
         referee = nodes["referee"]
         steps = 0
@@ -204,6 +211,7 @@ def run_game(
             for hid, f in rec.first_vpt.items()
         }
         by = {e["hologram_id"]: e["agent_id"] for e in rec.records if e["kind"] == "collected"}
+        counters = {nid: dict(n.counters) for nid, n in nodes.items() if n.KIND == "robot-agent"}
         return Trial(
             group,
             index,
@@ -218,6 +226,7 @@ def run_game(
             rec.conflicts,
             rec.foreign_moves,
             steps,
+            counters,
         )
     finally:
         ls.close()
@@ -264,6 +273,8 @@ class StudyConfig:
     time_limit_s: float = 900.0
     rates: Rates = STUDY_RATES
     alignment: bool = False
+    #: overrides of the robot agents' parameters (e.g. ``{"max_speed": 0.3}``)
+    agent_params: dict[str, Any] = field(default_factory=dict)
 
 
 def progress_bar(done: int, total: int, label: str, width: int = 30) -> str:
@@ -296,7 +307,15 @@ def run_study(
                 if progress:
                     progress(progress_bar(len(trials), total, f"{group} trial {i + 1}"))
                 tr = run_game(
-                    sc, cfg.scenario, seed_of(cfg.seed, group, i), cfg.rates, cfg.time_limit_s, group, i, cfg.alignment
+                    sc,
+                    cfg.scenario,
+                    seed_of(cfg.seed, group, i),
+                    cfg.rates,
+                    cfg.time_limit_s,
+                    group,
+                    i,
+                    cfg.alignment,
+                    cfg.agent_params or None,
                 )
                 trials.append(tr)
                 if log_file is not None:
@@ -332,6 +351,7 @@ def run_study(
         "paper": {"human": {"mean_s": 202, "median_s": 206}, "human_robot": {"mean_s": 135, "median_s": 134}, "n": 10},
         "rates_hz": vars(cfg.rates),
         "alignment_node": cfg.alignment,
+        "agent_params": dict(cfg.agent_params),
     }
     if out is not None:
         (out / "results.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")

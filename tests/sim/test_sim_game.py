@@ -188,5 +188,6 @@ def test_the_robot_plans_on_the_headsets_spatial_mesh_without_a_map() -> None:
     agent = {"map": "", "map_source": "spatial-mesh", "table": [*t.center, t.size[0], t.size[1], t.size[2], t.yaw_deg]}
     tr = run_game(sc, "compact-1h1r", seed=4, agent_params=agent)
     assert tr.reason == "complete"
+    assert tr.agent_counters["agent-r1"].get("meshes", 0) >= 1  # it did build its grid from the mesh
     assert any(a == "r1" for a in tr.collected_by.values())
     assert tr.conflicts == 0 and tr.foreign_moves == 0
