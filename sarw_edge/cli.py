@@ -19,8 +19,10 @@ A user's mistake prints ``error: ...`` and exits 2 (configuration) or 1.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -190,6 +192,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
+        return 0
+    except BrokenPipeError:
+        # `sarw-edge inspect ... | head`: the reader left; say nothing more
+        with contextlib.suppress(OSError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
         return 0
 
 
