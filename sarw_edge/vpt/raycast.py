@@ -20,7 +20,6 @@ distances in the mesh's units (metres).
 
 from __future__ import annotations
 
-import importlib.util
 from enum import StrEnum
 from typing import Any, Protocol
 
@@ -63,7 +62,19 @@ class RayCaster(Protocol):
 
 
 def embree_available() -> bool:
-    return importlib.util.find_spec("embreex") is not None
+    """Whether ``embreex`` imports (checked once)."""
+    global _EMBREE
+    if _EMBREE is None:
+        try:
+            import embreex  # noqa: F401
+        except ImportError:
+            _EMBREE = False
+        else:
+            _EMBREE = True
+    return _EMBREE
+
+
+_EMBREE: bool | None = None
 
 
 def check_mesh(vertices: ArrayLike, faces: ArrayLike) -> tuple[FloatArray, NDArray[np.int64]]:

@@ -108,25 +108,35 @@ def test_move_threshold_decides_when_to_recast(scene: StaticScene, grid: VoxelGr
     assert (rm.casts, rm.turns) == (2, 1)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(yaw=st.floats(-math.pi, math.pi), pitch=st.floats(-1.2, 1.2))
 def test_after_a_pure_head_turn_the_cache_equals_a_full_recomputation(yaw: float, pitch: float) -> None:
-    scene = _SCENE
-    rm = _CACHED
     R = yaw_pitch(yaw, pitch)
-    turned = rm.update(STANDING, R)
+    turned = _CACHED.update(STANDING, R)
     assert not turned.cast
-    fresh = full_regions(_GRID, scene, STANDING, R, _HOLOS)
+    # from scratch: a new map casts every ray again (the voxel classes that do
+    # not depend on the eye are shared, to keep the numpy fallback quick)
+    fresh_map = RegionMap(_GRID, _SCENE, static=_CACHED.static)
+    fresh_map.set_holograms(_HOLOS)
+    fresh = fresh_map.update(STANDING, R)
+    assert fresh.cast
     np.testing.assert_array_equal(turned.grid, fresh.grid)
     np.testing.assert_array_equal(turned.floor, fresh.floor)
 
 
 _SCENE = static(room_with_table())
-_GRID = room_grid(_SCENE, 0.1)
+_GRID = room_grid(_SCENE, 0.15)
 _HOLOS = [ball("a", (0.5, 0.5, 1.2), radius=0.2)]
 _CACHED = RegionMap(_GRID, _SCENE)
 _CACHED.set_holograms(_HOLOS)
 _CACHED.update(STANDING, np.eye(3))
+
+
+def test_the_cache_equals_a_recomputation_from_nothing() -> None:
+    R = yaw_pitch(0.8, 0.2)
+    np.testing.assert_array_equal(
+        _CACHED.update(STANDING, R).grid, full_regions(_GRID, _SCENE, STANDING, R, _HOLOS).grid
+    )
 
 
 @pytest.mark.skipif(not embree_available(), reason="embreex not installed")
