@@ -23,6 +23,17 @@ if TYPE_CHECKING:
 Outgoing = str | bytes
 
 
+class _Entry:
+    """One message waiting in an outbox: its frames (several when fragmented)
+    and the subscription it is for; ``frames`` is emptied when it is dropped."""
+
+    __slots__ = ("frames", "sub")
+
+    def __init__(self, frames: list[Outgoing], sub: Subscription | None) -> None:
+        self.frames = frames
+        self.sub = sub
+
+
 @dataclass
 class Delivery:
     """One message on a topic, encoded lazily and at most once per form, so
@@ -70,6 +81,8 @@ class Subscription:
     type: str = ""
     last_sent: float = -math.inf
     pending: deque[Delivery] = field(default_factory=deque)
+    #: this subscription's messages waiting in the client's outbox, oldest first
+    queued: deque[_Entry] = field(default_factory=deque)
 
     def merge(self) -> None:
         opts = list(self.options.values())
@@ -104,8 +117,10 @@ class ClientSession:
     def __init__(self, hub: Hub, client_id: int, queue_limit: int, max_message_bytes: int) -> None:
         self.hub = hub
         self.id = client_id
-        self.outbox: deque[Outgoing] = deque(maxlen=max(1, queue_limit))
-        #: messages dropped because the outbox was full (oldest first)
+        self.outbox: deque[_Entry] = deque(maxlen=max(1, queue_limit))
+        #: messages dropped because the outbox was full (oldest first), or
+        #: because a subscription's ``queue_length`` was (the reference
+        #: server's per-subscription queue: ROS# asks for 1, the newest only)
         self.dropped = 0
         self.sent = 0
         self.received = 0
@@ -133,8 +148,13 @@ class ClientSession:
         self.hub.receive(self, data, now)
 
     def data_to_send(self) -> list[Outgoing]:
-        """Everything queued for this client, oldest first (and the queue emptied)."""
-        out = list(self.outbox)
+        """Every frame queued for this client, oldest first (and the queue emptied)."""
+        out: list[Outgoing] = []
+        for e in self.outbox:
+            if e.frames:
+                out.extend(e.frames)
+                if e.sub is not None:
+                    e.sub.queued.popleft()
         self.outbox.clear()
         self.sent += len(out)
         return out
@@ -145,18 +165,30 @@ class ClientSession:
     # ------------------------------------------------------------------ hub side
 
     def push(self, item: Outgoing) -> None:
+        self._push(_Entry([item], None))
+
+    def _push(self, e: _Entry) -> None:
         if len(self.outbox) == self.outbox.maxlen:
-            self.dropped += 1
-        self.outbox.append(item)
+            old = self.outbox[0]  # about to fall off the left
+            if old.frames:
+                self.dropped += 1
+                if old.sub is not None:
+                    old.sub.queued.popleft()
+        self.outbox.append(e)
         self.hub._ready.add(self.id)
 
     def push_delivery(self, sub: Subscription, d: Delivery) -> None:
         if sub.compression is Compression.CBOR and self.hub.cbor:
-            self.push(d.cbor())
-            return
-        text = d.text()
-        if sub.fragment_size and len(text) > sub.fragment_size:
-            for frag in self.hub.fragment(text, sub.fragment_size):
-                self.push(frag)
+            frames: list[Outgoing] = [d.cbor()]
         else:
-            self.push(text)
+            text = d.text()
+            if sub.fragment_size and len(text) > sub.fragment_size:
+                frames = list(self.hub.fragment(text, sub.fragment_size))
+            else:
+                frames = [text]
+        e = _Entry(frames, sub)
+        if sub.queue_length > 0 and len(sub.queued) >= sub.queue_length:
+            sub.queued.popleft().frames = []  # the oldest of this topic gives way
+            self.dropped += 1
+        sub.queued.append(e)
+        self._push(e)

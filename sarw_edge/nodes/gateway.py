@@ -471,7 +471,10 @@ class Gateway(Node[GatewayParams]):
                 if not sps:
                     continue
                 if r.type == rosmsg.TF_MESSAGE:
-                    out.append((r.template, dumps(rosmsg.msg_from_tf(sps, r.axes, style))))
+                    # the whole table, so that a client keeping only the newest
+                    # message (ROS#'s queue_length 1) misses no hologram
+                    table = [self._pose_for(r, st) for st in self.states.values()]
+                    out.append((r.template, dumps(rosmsg.msg_from_tf(table, r.axes, style))))
                 else:
                     for sp in sps:
                         out.append((r.template, dumps(rosmsg.msg_from_stamped_pose(r.type, sp, r.axes, style))))

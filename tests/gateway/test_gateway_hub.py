@@ -271,3 +271,25 @@ def test_per_client_bounds_on_subscriptions_and_pending_calls() -> None:
     assert c.pending_calls == 2
     send(c, op="call_service", service="/slow", id=9)
     assert c.pending_calls == 3
+
+
+def test_queue_length_keeps_the_newest_per_subscription_as_ros_sharp_asks() -> None:
+    hub = Hub()
+    unity, py, p = hub.open_client(), hub.open_client(), hub.open_client()
+    send(unity, op="subscribe", topic="/cloud", queue_length=1, fragment_size=50)
+    send(unity, op="subscribe", topic="/pose", queue_length=2)
+    send(py, op="subscribe", topic="/cloud")  # roslibpy's default: queue_length 0
+    for i in range(5):  # the clients are slow: nothing is taken meanwhile
+        send(p, op="publish", topic="/cloud", msg={"data": f"{i}" * 60})
+        send(p, op="publish", topic="/pose", msg={"i": i})
+    out = unity.data_to_send()
+    frags = [json.loads(x) for x in out if isinstance(x, str) and '"fragment"' in x]
+    text = "".join(f["data"] for f in frags)
+    assert json.loads(text)["msg"]["data"] == "4" * 60  # only the newest cloud, every fragment of it
+    poses = [json.loads(x)["msg"]["i"] for x in out if isinstance(x, str) and '"/pose"' in x]
+    assert poses == [3, 4]
+    assert unity.dropped == 4 + 3
+    assert [m["msg"]["data"][0] for m in got(py)] == ["0", "1", "2", "3", "4"]
+    # once taken, the queue is free again
+    send(p, op="publish", topic="/pose", msg={"i": 9})
+    assert [json.loads(x)["msg"]["i"] for x in unity.data_to_send()] == [9]
