@@ -1,5 +1,5 @@
 """Real processes: two vpt-worker nodes over Zenoh; one is SIGKILLed and the
-other serves its humans."""
+other serves its humans; a third joins and takes a share."""
 
 from __future__ import annotations
 
@@ -92,5 +92,15 @@ def test_a_killed_worker_has_its_humans_served_by_the_other() -> None:
             assert wait_for(taken_over, 20, drain=bus), process_log(procs[0])[-2000:]
             took = time.monotonic() - t_kill
             assert math.isfinite(took)
+
+            # a worker that joins takes a share again
+            procs.append(spawn_node("vpt-worker", "w2", port, PARAMS, WS))
+
+            def rejoined() -> bool:
+                pump()
+                s = servers(time.monotonic() - 0.5)
+                return "w2" in set().union(*s.values()) and all(len(v) == 1 for v in s.values())
+
+            assert wait_for(rejoined, 90, drain=bus), process_log(procs[-1])[-2000:]
         finally:
             kill_all()
