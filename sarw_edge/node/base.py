@@ -197,20 +197,27 @@ class Node(Generic[P]):
         """Declare presence, then let the subclass start."""
         self._started_at = self.clock.now()
         self._token = self.bus.declare_token(self.token_key)
+        presence_key = self.key("presence", device_id=self.ctx.device_id, node_id=self.node_id)
+        # late joiners ask `keys.pattern(ws, "presence")` who is there and of which kind
+        self.queryable(presence_key, lambda key, payload: [(presence_key, self.presence())])
         self.start()
         self.state = "running"
-        self.publish(
-            self.key("presence", device_id=self.ctx.device_id, node_id=self.node_id),
-            NodePresence(
-                self.header(stream="presence"),
-                device_id=self.ctx.device_id,
-                node_id=self.node_id,
-                kind=self.KIND,
-                incarnation=self.ctx.incarnation,
-                pid=0 if self.ctx.simulated else os.getpid(),
-                host="" if self.ctx.simulated else os.uname().nodename,
-            ),
+        self.publish_presence()
+
+    def presence(self) -> NodePresence:
+        """This node's presence frame: who it is, of which kind, which incarnation."""
+        return NodePresence(
+            self.header(stream="presence"),
+            device_id=self.ctx.device_id,
+            node_id=self.node_id,
+            kind=self.KIND,
+            incarnation=self.ctx.incarnation,
+            pid=0 if self.ctx.simulated else os.getpid(),
+            host="" if self.ctx.simulated else os.uname().nodename,
         )
+
+    def publish_presence(self) -> None:
+        self.publish(self.key("presence", device_id=self.ctx.device_id, node_id=self.node_id), self.presence())
 
     def close(self) -> None:
         self.state = "stopping"

@@ -111,12 +111,14 @@ class Lockstep:
         raise KeyError(node_id)
 
     def settle(self, limit: int = 1_000_000) -> int:
-        """Drain every inbox until all are empty. Returns thunks run."""
+        """Drain every inbox until all are empty (the nodes' and any other
+        endpoint's on the network, such as a test's probe), in the order they
+        joined. Returns thunks run."""
         total = 0
         while True:
             ran = 0
-            for s in list(self.slots):
-                ran += s.bus.inbox.drain(limit=10_000)
+            for bus in list(self.network.endpoints):
+                ran += bus.inbox.drain(limit=10_000)
             total += ran
             if ran == 0:
                 return total

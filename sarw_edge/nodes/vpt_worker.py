@@ -214,18 +214,7 @@ class VptWorker(Node[VptWorkerParams]):
             self._reassigned()
 
     def _announce(self) -> None:
-        self.publish(
-            self.key("presence", device_id=self.ctx.device_id, node_id=self.node_id),
-            NodePresence(
-                self.header(stream="presence"),
-                device_id=self.ctx.device_id,
-                node_id=self.node_id,
-                kind=self.KIND,
-                incarnation=self.ctx.incarnation,
-                pid=0 if self.ctx.simulated else os.getpid(),
-                host="" if self.ctx.simulated else os.uname().nodename,
-            ),
-        )
+        self.publish_presence()
 
     def _reassigned(self) -> None:
         """Serve newly owned humans at once (failover is not held back a tick)."""

@@ -14,6 +14,7 @@ from sarw_edge.protocol.frames import (
     HeadPose,
     HologramStates,
     NodeHealth,
+    NodePresence,
     Pose,
 )
 
@@ -128,3 +129,15 @@ def test_params_are_strict() -> None:
         parse_params(PubParams, {"rate": 2}, "pub.params")
     with pytest.raises(ConfigError, match=r"pub.params.rate_hz: expected a number"):
         parse_params(PubParams, {"rate_hz": "fast"}, "pub.params")
+
+
+def test_late_joiners_ask_who_is_there() -> None:
+    ls = Lockstep(workspace="t")
+    ls.add(Sub, "sub")
+    ls.add(Pub, "pub")
+    late = ls.add(Pub, "late")
+    answers: list[list[tuple[str, Frame]]] = []
+    late.request(keys.pattern("t", "presence"), None, answers.append)
+    ls.settle()
+    kinds = {f.node_id: f.kind for _, f in answers[0] if isinstance(f, NodePresence)}
+    assert kinds == {"sub": "test-sub", "pub": "test-pub", "late": "test-pub"}

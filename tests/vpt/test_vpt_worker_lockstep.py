@@ -136,8 +136,8 @@ def test_two_workers_split_the_humans_and_a_killed_ones_are_taken_over(world: Wo
     by_w1 = {h for h, s in served.items() if s == {"w1"}}
     assert by_w1 and len(by_w1) < len(HUMANS)
 
-    world.ls.kill("w1")
     world.clear()
+    world.ls.kill("w1")  # settles: the takeover is served in the instant of the kill
     world.run(0.05)  # less than a tick: the takeover is immediate
     assert by_w1 <= set(world.objects)
     world.run(1.0)
