@@ -37,7 +37,11 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--time-limit", type=float, default=900.0, help="seconds of simulated time per game")
     st.add_argument("--no-progress", action="store_true")
     st.add_argument(
-        "--alignment", action="store_true", help="run the alignment node (headsets in their own worlds; slower)"
+        "--alignment",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="headsets report in their own worlds and the alignment node aligns them from the robot's sightings "
+        "(default); --no-alignment: headsets report in map, as if perfectly aligned",
     )
     st.add_argument(
         "--robot-max-speed",
@@ -50,7 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     gm.add_argument("--seed", type=int, default=1)
     gm.add_argument("--time-limit", type=float, default=900.0)
     gm.add_argument("--json", action="store_true", help="print the trial's events as JSON lines")
-    gm.add_argument("--alignment", action="store_true", help="run the alignment node")
+    gm.add_argument(
+        "--alignment", action=argparse.BooleanOptionalAction, default=True, help="run the alignment node (default)"
+    )
     sub.add_parser("scenarios", help="list the built-in scenarios")
     dv = sub.add_parser("device", help="write a device file that plays a scenario live (sarw-edge up FILE)")
     dv.add_argument("--scenario", default="paper-1h1r")

@@ -6,8 +6,11 @@ Each trial runs the same node classes as a live workspace
 (:func:`sarw_edge.sim.layout.game_nodes`): the coordinator, the VPT worker,
 the simulated headset, human and robot, the robot agent and the referee, on
 an in-memory bus. The gateway and the augmentation nodes stay out (the
-robot's decisions do not use them); the headsets publish their head pose in
-``map`` as if perfectly aligned (the alignment is tested on its own).
+robot's decisions do not use them). The headsets publish their head pose in
+their own worlds, offset from ``map``, and the alignment node aligns them
+from the robot's sightings of the human's head, as live; ``alignment=False``
+(``--no-alignment``) has them publish in ``map`` instead, as if perfectly
+aligned.
 
 Seeds: trial ``i`` of group ``g`` runs under ``seed_of(seed, g, i)``, so the
 same ``seed`` gives the same study and the two groups never share a
@@ -272,7 +275,7 @@ class StudyConfig:
     scenario: str = "paper-1h1r"
     time_limit_s: float = 900.0
     rates: Rates = STUDY_RATES
-    alignment: bool = False
+    alignment: bool = True
     #: overrides of the robot agents' parameters (e.g. ``{"max_speed": 0.3}``)
     agent_params: dict[str, Any] = field(default_factory=dict)
 
