@@ -112,8 +112,24 @@ def check_id(value: str, what: str = "id") -> str:
     return value
 
 
+_BUILT: dict[tuple[str, str, tuple[tuple[str, str], ...]], str] = {}
+
+
 def key(workspace: str, stream: str, **ids: str) -> str:
-    """Build the key of ``stream`` (a name of :data:`STREAMS`) with its ids."""
+    """Build the key of ``stream`` (a name of :data:`STREAMS`) with its ids.
+    Keys built once are remembered: nodes build the same few keys at sensor rate."""
+    memo = (workspace, stream, tuple(ids.items()))
+    try:
+        return _BUILT[memo]
+    except (KeyError, TypeError):
+        pass
+    built = _build(workspace, stream, ids)
+    if len(_BUILT) < 65536:
+        _BUILT[memo] = built
+    return built
+
+
+def _build(workspace: str, stream: str, ids: dict[str, str]) -> str:
     try:
         template = STREAMS[stream][0]
     except KeyError:
