@@ -26,6 +26,13 @@ from sarw_edge.sim.scenario import builtin_scenarios, load_scenario
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="sarw-edge sim", description="the simulated shared AR workspace")
+    ap.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="log the nodes' warnings too (rejected input, e.g. a detection with the eyes too close under "
+        "the simulated keypoint noise); they are counted either way",
+    )
     sub = ap.add_subparsers(dest="command")
     st = sub.add_parser("study", help="the paper's study: Human vs Human+Robot groups, lockstep, simulated time")
     st.add_argument("--trials", type=int, default=10, help="trials per group (the paper: 10)")
@@ -122,7 +129,9 @@ def _device(ns: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ns = _parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.WARNING if ns.verbose else logging.ERROR, format="%(levelname)s %(name)s: %(message)s"
+    )
     try:
         if ns.command == "study":
             return _study(ns)
