@@ -21,7 +21,45 @@ from sarw_edge.protocol.frames import Frame
 F = TypeVar("F", bound=Frame)
 
 Handler = Callable[[str, Any], None]  # (key, frame)
-QueryHandler = Callable[[str, Frame | None], list[tuple[str, Frame]]]
+Replies = list[tuple[str, Frame]]
+
+
+class Deferred:
+    """The answer to a query, given later.
+
+    A query handler that cannot answer at once (the coordinator settling the
+    claims of a window) returns a ``Deferred`` and calls :meth:`finish` with
+    the replies when it knows them, on the node thread, before the querier's
+    timeout. The bus that received the query binds it to the query; replies
+    given before the bus binds are kept until then. ``finish`` is idempotent:
+    the first call wins.
+    """
+
+    __slots__ = ("_replies", "_sink")
+
+    def __init__(self) -> None:
+        self._replies: Replies | None = None
+        self._sink: Callable[[Replies], None] | None = None
+
+    @property
+    def done(self) -> bool:
+        return self._replies is not None
+
+    def finish(self, replies: Replies) -> None:
+        if self._replies is not None:
+            return
+        self._replies = list(replies)
+        if self._sink is not None:
+            self._sink(self._replies)
+
+    def bind(self, sink: Callable[[Replies], None]) -> None:
+        """For buses: ``sink(replies)`` runs once, when the handler finishes."""
+        self._sink = sink
+        if self._replies is not None:
+            sink(self._replies)
+
+
+QueryHandler = Callable[[str, Frame | None], Replies | Deferred]
 ReplyHandler = Callable[[list[tuple[str, Frame]]], None]
 LivelinessHandler = Callable[[str, bool], None]  # (token key, alive)
 RejectHandler = Callable[[str, ProtocolError], None]  # (key, error)
@@ -87,7 +125,8 @@ class Bus(ABC):
     @abstractmethod
     def declare_queryable(self, keyexpr: str, handler: QueryHandler) -> Handle:
         """Answer queries on ``keyexpr``: ``handler(key, payload)`` runs on the
-        node thread and returns ``[(reply_key, frame), ...]``."""
+        node thread and returns ``[(reply_key, frame), ...]``, or a
+        :class:`Deferred` it finishes later."""
 
     @abstractmethod
     def request(

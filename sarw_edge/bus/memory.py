@@ -11,7 +11,7 @@ import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from sarw_edge.bus.base import Bus, Handler, LivelinessHandler, QueryHandler, ReplyHandler
+from sarw_edge.bus.base import Bus, Deferred, Handler, LivelinessHandler, QueryHandler, Replies, ReplyHandler
 from sarw_edge.errors import BusError, ProtocolError
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import encode
@@ -124,38 +124,73 @@ class MemoryBus(Bus):
         self._check()
         return self.network._add(_Decl(self, keyexpr, "queryable", handler))
 
-    def _answer(self, keyexpr: str, payload: Frame | None) -> list[tuple[str, Frame]]:
-        replies: list[tuple[str, Frame]] = []
-        data = encode(payload) if payload is not None else None
-        for d in self.network._of("queryable"):
-            if not (keys.matches(d.keyexpr, keyexpr) or keys.matches(keyexpr, d.keyexpr)):
-                continue
-            try:
-                frame = decode_sample(keyexpr, data) if data is not None else None
-            except ProtocolError as err:
-                d.owner.reject(keyexpr, err)
-                continue
-            assert d.fn is not None
-            for rk, rf in d.fn(keyexpr, frame):  # type: ignore[attr-defined]
+    def _targets(self, keyexpr: str) -> list[_Decl]:
+        return [
+            d
+            for d in self.network._of("queryable")
+            if keys.matches(d.keyexpr, keyexpr) or keys.matches(keyexpr, d.keyexpr)
+        ]
+
+    def _ask(self, d: _Decl, keyexpr: str, data: bytes | None, done: Callable[[Replies], None]) -> None:
+        """Run one queryable's handler (on its owner's thread of control) and
+        hand its replies, decoded as a querier would get them, to ``done``."""
+        if not d.alive:
+            done([])
+            return
+        try:
+            frame = decode_sample(keyexpr, data) if data is not None else None
+        except ProtocolError as err:
+            d.owner.reject(keyexpr, err)
+            done([])
+            return
+        assert d.fn is not None
+        got = d.fn(keyexpr, frame)
+
+        def deliver(replies: Replies) -> None:
+            out: Replies = []
+            for rk, rf in replies:
                 try:
-                    replies.append((rk, decode_sample(rk, encode(rf))))
+                    out.append((rk, decode_sample(rk, encode(rf))))
                 except ProtocolError as err:
                     self.reject(rk, err)
-        return replies
+            done(out)
+
+        if isinstance(got, Deferred):
+            got.bind(deliver)
+        else:
+            deliver(got)  # type: ignore[arg-type]
 
     def request(self, keyexpr: str, payload: Frame | None, on_reply: ReplyHandler, timeout: float = 2.0) -> None:
+        """Each queryable's handler runs when its owner's inbox is drained (as
+        on a network); ``on_reply`` runs on this endpoint once all answered,
+        deferred answers included (there is no timeout on the in-memory bus)."""
         self._check()
+        data = encode(payload) if payload is not None else None
+        targets = self._targets(keyexpr)
+        if not targets:
+            self.inbox.post(on_reply, [])
+            return
+        results: list[Replies | None] = [None] * len(targets)
 
-        def run() -> None:
-            on_reply(self._answer(keyexpr, payload))
+        def complete(i: int, replies: Replies) -> None:
+            if results[i] is not None:
+                return
+            results[i] = replies
+            if all(r is not None for r in results):
+                self.inbox.post(on_reply, [x for r in results if r is not None for x in r])
 
-        # the answer is computed when the requester's inbox is drained: same
-        # instant under lockstep, as a zero-latency network would give
-        self.inbox.post(run)
+        for i, d in enumerate(targets):
+            d.owner.inbox.post(self._ask, d, keyexpr, data, lambda rs, i=i: complete(i, rs))
 
     def query(self, keyexpr: str, payload: Frame | None = None, timeout: float = 2.0) -> list[tuple[str, Frame]]:
+        """Answered at once, in the caller's thread of control; a handler that
+        defers and has not finished contributes nothing."""
         self._check()
-        return self._answer(keyexpr, payload)
+        data = encode(payload) if payload is not None else None
+        out: Replies = []
+        for d in self._targets(keyexpr):
+            self._ask(d, keyexpr, data, out.extend)
+        return out
 
     def declare_token(self, key: str) -> _Decl:
         self._check()

@@ -6,9 +6,11 @@ interface. Zenoh calls our callbacks on its own threads; they stay short:
 * a subscriber decodes and validates the sample there (the node thread never
   sees bytes) and posts ``handler(key, frame)`` -- or ``reject(key, error)`` --
   into the bus's :class:`~sarw_edge.bus.base.Inbox`;
-* a queryable posts the query itself; the node thread computes the replies and
-  finishes the query with ``with query:`` (zenoh-python #459: a query still
-  referenced after ``reply`` makes the querier wait for its timeout);
+* a queryable posts the query itself; the node thread computes the replies
+  (at once, or later through a :class:`~sarw_edge.bus.base.Deferred`) and
+  finishes the query by dropping it right after them (zenoh-python #459: a
+  query still referenced after ``reply`` makes the querier wait for its
+  timeout);
 * :meth:`ZenohBus.request` collects replies on a Zenoh thread and posts
   ``on_reply(replies)`` once, when the query is done or timed out.
 
@@ -35,7 +37,7 @@ from typing import Any
 
 import zenoh
 
-from sarw_edge.bus.base import Bus, Handler, LivelinessHandler, QueryHandler, ReplyHandler
+from sarw_edge.bus.base import Bus, Deferred, Handler, LivelinessHandler, QueryHandler, Replies, ReplyHandler
 from sarw_edge.errors import BusError, ConfigError, ProtocolError, SarwError
 from sarw_edge.protocol.codec import DEFAULT_LIMITS, Limits, encode, encoding_for
 from sarw_edge.protocol.frames import Frame
@@ -166,6 +168,11 @@ def _direct(fn: Callable[[Any], None], drop: Callable[[], None] | None = None) -
         return zenoh.handlers.Callback(fn, drop)
 
 
+def _finish(query: zenoh.Query) -> None:
+    """Finish a query: no more replies from us."""
+    query.drop()  # type: ignore[no-untyped-call]
+
+
 @atexit.register
 def _close_all() -> None:
     for bus in list(_OPEN):
@@ -291,26 +298,41 @@ class ZenohBus(Bus):
         holder: list[_Decl] = []
 
         def answer(query: zenoh.Query) -> None:
-            with query:
-                if not (holder and holder[0].alive) or self.closed:
+            if not (holder and holder[0].alive) or self.closed:
+                _finish(query)
+                return
+            key = str(query.key_expr)
+            frame: Frame | None = None
+            if query.payload is not None:
+                got = self._decode(key, query.payload.to_bytes())
+                if isinstance(got, ProtocolError):
+                    _finish(query)
+                    self._reject(key, got)
                     return
-                key = str(query.key_expr)
-                frame: Frame | None = None
-                if query.payload is not None:
-                    got = self._decode(key, query.payload.to_bytes())
-                    if isinstance(got, ProtocolError):
-                        self._reject(key, got)
-                        return
-                    frame = got
-                try:
-                    replies = handler(key, frame)
-                except SarwError as err:
-                    # bad input found by the handler: counted like a bad frame,
-                    # and the querier gets no reply from us
-                    self.reject(key, err)  # type: ignore[arg-type]
-                    return
-                for rk, rf in replies:
-                    query.reply(rk, encode(rf), encoding=encoding_for(rf))
+                frame = got
+            try:
+                replies = handler(key, frame)
+            except SarwError as err:
+                # bad input found by the handler: counted like a bad frame,
+                # and the querier gets no reply from us
+                _finish(query)
+                self.reject(key, err)  # type: ignore[arg-type]
+                return
+            if isinstance(replies, Deferred):
+                # keep the query open until the handler finishes it
+                replies.bind(lambda rs: send(query, rs))
+            else:
+                send(query, replies)
+
+        def send(query: zenoh.Query, replies: Replies) -> None:
+            # the query is finished (dropped) right after its replies: one still
+            # referenced makes the querier wait for its timeout (zenoh-python #459)
+            try:
+                if not self.closed:
+                    for rk, rf in replies:
+                        query.reply(rk, encode(rf), encoding=encoding_for(rf))
+            finally:
+                _finish(query)
 
         def on_query(query: zenoh.Query) -> None:
             self.inbox.post(answer, query)

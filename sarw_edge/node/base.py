@@ -35,7 +35,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from sarw_edge.bus.base import Bus, Handle, LivelinessHandler, QueryHandler, ReplyHandler
+from sarw_edge.bus.base import Bus, Deferred, Handle, LivelinessHandler, QueryHandler, Replies, ReplyHandler
 from sarw_edge.errors import ProtocolError, SarwError
 from sarw_edge.node.clock import Clock
 from sarw_edge.node.health import Rejections
@@ -173,7 +173,7 @@ class Node(Generic[P]):
     def _guard_query(self, handler: QueryHandler) -> QueryHandler:
         """A query that a handler refuses with a SarwError is counted and gets no reply."""
 
-        def run(key: str, payload: Frame | None) -> list[tuple[str, Frame]]:
+        def run(key: str, payload: Frame | None) -> Replies | Deferred:
             try:
                 return handler(key, payload)
             except SarwError as err:

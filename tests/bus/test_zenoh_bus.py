@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from sarw_edge.bus.base import Deferred
 from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus, settings_from_flags
 from sarw_edge.errors import BusError, ConfigError, DecodeError, ProtocolError, ValidationError
 from sarw_edge.protocol import keys
@@ -259,3 +260,37 @@ def test_config_file_then_flags(tmp_path: Path) -> None:
         key = keys.key(WS, "ros", topic="conf")
         b.subscribe(key, lambda k, f: got.append(f))
         assert wait_for(lambda: (a.publish(key, ros("conf")), bool(got))[1], 20, drain=b)
+
+
+def test_a_deferred_answer_reaches_the_querier(net: tuple[ZenohBus, ZenohBus]) -> None:
+    """A handler that returns a Deferred answers later, from the node thread;
+    the querier's request completes with those replies, not an empty timeout."""
+    a, b = net
+    key = keys.key(WS, "ros", topic="deferred/x")
+    held: list[Deferred] = []
+
+    def handler(k: str, payload: Frame | None) -> Deferred:
+        d = Deferred()
+        held.append(d)
+        return d
+
+    q = a.declare_queryable(key, handler)
+    try:
+        with Server(a):
+            # routes take a moment: ask until the queryable has seen one
+            for _ in range(100):
+                b.request(key, None, lambda replies: None, timeout=1.0)
+                if wait_for(lambda: bool(held), 0.2):
+                    break
+            for d in held:
+                d.finish([])
+            late: list[list[tuple[str, Frame]]] = []
+            held.clear()
+            b.request(key, None, late.append, timeout=5.0)
+            assert wait_for(lambda: bool(held), 20)
+            assert late == []  # nothing until the handler finishes
+            held[0].finish([(key, ros("deferred/x", 7))])
+            assert wait_for(lambda: bool(late), 20, drain=b)
+            assert [f.msg_json for _, f in late[0]] == ['{"data": 7}']  # type: ignore[attr-defined]
+    finally:
+        q.undeclare()

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import pytest
 
+from sarw_edge.bus.base import Deferred
 from sarw_edge.errors import ConfigError
 from sarw_edge.node import Lockstep, Node, SimClock, parse_params
 from sarw_edge.protocol import keys
@@ -141,3 +142,38 @@ def test_late_joiners_ask_who_is_there() -> None:
     ls.settle()
     kinds = {f.node_id: f.kind for _, f in answers[0] if isinstance(f, NodePresence)}
     assert kinds == {"sub": "test-sub", "pub": "test-pub", "late": "test-pub"}
+
+
+class Later(Node[PubParams]):
+    """Answers snapshot queries on its next tick."""
+
+    KIND = "test-later"
+    Params = PubParams
+
+    def start(self) -> None:
+        self.tick_hz = self.params.rate_hz
+        self.held: list[Deferred] = []
+        self.queryable(self.key("coord.snapshot"), self.on_query)
+
+    def on_query(self, key: str, payload: Frame | None) -> Deferred:
+        d = Deferred()
+        self.held.append(d)
+        return d
+
+    def tick(self, now: float) -> None:
+        for d in self.held:
+            d.finish([(self.key("coord.snapshot"), HologramStates(self.header(), [], snapshot=True))])
+        self.held.clear()
+
+
+def test_a_deferred_answer_arrives_when_the_handler_finishes() -> None:
+    ls = Lockstep(workspace="t")
+    later = ls.add(Later, "later", {"rate_hz": 2.0})
+    asker = ls.add(Pub, "asker", {"rate_hz": 0.0})
+    got: list[tuple[float, int]] = []
+    ls.run_until(0.1)
+    asker.request(keys.key("t", "coord.snapshot"), None, lambda rs: got.append((ls.clock.now(), len(rs))))
+    ls.settle()
+    assert got == [] and len(later.held) == 1
+    ls.run_until(0.6)
+    assert got == [(0.5, 1)]  # answered by the tick at 0.5 s
