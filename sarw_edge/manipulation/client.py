@@ -11,11 +11,12 @@ whoever owns the bus (a node, the gateway, a test) sends them::
     client.view("h1").status        # PENDING, GRANTED, REFUSED (with owner), LOST, ...
 
 Protocol (see :mod:`sarw_edge.nodes.coordinator`): a claim is answered with a
-grant, a refusal naming the owner, or a refusal with reason ``"pending"``
-while the coordinator's claim window is open. The decision of a window comes
-as an ``OwnershipGrant`` on ``coord/ownership/<id>``; a pending claim is also
-sent again every ``retry_s`` (its answer is then the decision), and given up
-after ``timeout_s`` (status REFUSED, reason ``"timeout"``). A release of our
+grant or a refusal naming the owner; for a free hologram the answer comes when
+the coordinator's claim window settles. The decision is also published as an
+``OwnershipGrant`` on ``coord/ownership/<id>``. A claim left unanswered, or
+answered ``"pending"`` (a window that did not settle in time, an older
+coordinator), is sent again every ``retry_s`` and given up after
+``timeout_s`` (status REFUSED, reason ``"timeout"``). A release of our
 hologram by the coordinator (lease ended, removed) makes it LOST.
 """
 

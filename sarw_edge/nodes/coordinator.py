@@ -20,12 +20,15 @@ Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
     hologram/<id>/model   published  ModelRef (at spawn and at start)
     coord/ownership/<id>  published  OwnershipGrant, OwnershipRelease (lease ends too)
 
-**Claims** are answered at once: a grant, a refusal naming the owner, or,
-while the claim window of a free hologram is open, an ``OwnershipRefusal``
-with ``reason="pending"`` and no owner (a client that does not know the
-protocol thus never carries). The decision follows as an ``OwnershipGrant``
-on ``coord/ownership/<id>``, and a claim sent again after the window gets it
-as its answer (:class:`sarw_edge.manipulation.ClaimClient` does both).
+**Claims** are request and reply. A claim for a held hologram is refused at
+once, naming the owner; a claim for a free one joins its claim window and is
+answered when the window settles (a deferred reply, after the grant is
+journaled): the winner gets its ``OwnershipGrant``, every other candidate an
+``OwnershipRefusal`` naming the winner. The decision is also published on
+``coord/ownership/<id>``. A held claim the window does not settle within
+``hold_claims_ms`` after its close is answered ``OwnershipRefusal`` with
+``reason="pending"`` and no owner; a claim sent again then gets the decision
+(:class:`sarw_edge.manipulation.ClaimClient` handles every case).
 
 **Models**: list files or game model names in ``models`` (stored at start),
 or send a ``ModelBlob`` to ``coord/upload/<hash>`` (the hash is checked and
@@ -48,6 +51,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from sarw_edge.bus.base import Deferred, Replies
 from sarw_edge.coordinator import (
     Ack,
     Answer,
@@ -98,7 +102,7 @@ from sarw_edge.store import Store
 
 _HASH = re.compile(r"^[0-9a-f]{64}$")
 
-QueryFn = Callable[[str, Frame | None], list[tuple[str, Frame]]]
+QueryFn = Callable[[str, Frame | None], Replies | Deferred]
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,19 @@ class CoordinatorParams:
     batch_ms: float = 2.0
     #: also publish each change on hologram/<id>/state
     per_hologram_state: bool = False
+    #: a claim held for its window's decision is answered "pending" this long
+    #: after the window should have settled (the client then asks again)
+    hold_claims_ms: float = 500.0
+
+
+@dataclass
+class _HeldClaim:
+    """A claim waiting for its window's decision (answered through ``reply``)."""
+
+    agent_id: str
+    key: str
+    reply: Deferred
+    give_up_at: float
 
 
 class JournalFailed(RuntimeError):
@@ -186,6 +203,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self._flush_posted = False
         self._last_flush = -1e18
         self._batch_s = p.batch_ms / 1000.0
+        self._held: dict[str, list[_HeldClaim]] = {}
         self.restored = len(journal.rows)
         for name in p.models:
             self._preload_model(name)
@@ -223,6 +241,8 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self._run(self.core.handle(Tick(), now))
         if self._pending_states and not self._flush_posted:
             self._flush_states()
+        if self._held:
+            self._give_up_held(now)
 
     def health_counters(self) -> dict[str, float]:
         c = {k: float(v) for k, v in self.core.counters.items()}
@@ -246,6 +266,8 @@ class CoordinatorNode(Node[CoordinatorParams]):
                 reply = e.reply
             elif isinstance(e, OwnershipChanged):
                 self._publish_ownership(e)
+                if e.granted:
+                    self._answer_held(e)
             elif isinstance(e, Spawned):
                 self._publish_model_ref(e.hologram_id, e.model_hash)
             elif isinstance(e, KeepAlive):
@@ -397,10 +419,10 @@ class CoordinatorNode(Node[CoordinatorParams]):
 
     # ------------------------------------------------------------------ handlers
 
-    def _guarded(self, fn: Callable[[str, Frame | None], list[tuple[str, Frame]]]) -> QueryFn:
+    def _guarded(self, fn: QueryFn) -> QueryFn:
         """A queryable handler that counts bad input and answers nothing."""
 
-        def run(key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        def run(key: str, frame: Frame | None) -> Replies | Deferred:
             try:
                 return fn(key, frame)
             except SarwError as err:
@@ -415,7 +437,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
             got = type(frame).__name__ if frame is not None else "no payload"
             raise ValidationError("payload", f"a {cls.SCHEMA} frame on {key}", got, cause=f"payload:{cls.SCHEMA}")
 
-    def _on_claim(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+    def _on_claim(self, key: str, frame: Frame | None) -> Replies | Deferred:
         self._expect(frame, OwnershipClaim, key)
         assert isinstance(frame, OwnershipClaim)
         ev = Claim(frame.hologram_id, frame.agent_id, frame.agent_kind, frame.token, frame.header.stamp, frame.priority)
@@ -428,10 +450,40 @@ class CoordinatorNode(Node[CoordinatorParams]):
         if ans.result is ClaimResult.GRANTED:
             out = OwnershipGrant(header, ans.hologram_id, ans.agent_id, ans.version, ans.token)
         elif ans.result is ClaimResult.PENDING:
-            out = OwnershipRefusal(header, ans.hologram_id, ans.agent_id, "", "pending")
+            held = _HeldClaim(ans.agent_id, rkey, Deferred(), ans.settle_at + self.params.hold_claims_ms / 1000.0)
+            self._held.setdefault(ans.hologram_id, []).append(held)
+            self.count("claims_held")
+            return held.reply
         else:
             out = OwnershipRefusal(header, ans.hologram_id, ans.agent_id, ans.owner, ans.reason)
         return [(rkey, out)]
+
+    def _answer_held(self, e: OwnershipChanged) -> None:
+        """The window of ``e.hologram_id`` settled: answer its held claims (the
+        grant is journaled already: ``_run`` commits before it runs effects)."""
+        for held in self._held.pop(e.hologram_id, []):
+            header = self.header(stream="claims")
+            out: Frame
+            if held.agent_id == e.agent_id:
+                out = OwnershipGrant(header, e.hologram_id, e.agent_id, e.version, e.token)
+            else:
+                out = OwnershipRefusal(header, e.hologram_id, held.agent_id, e.agent_id, "held")
+            held.reply.finish([(held.key, out)])
+
+    def _give_up_held(self, now: float) -> None:
+        for hid in list(self._held):
+            waiting = []
+            for held in self._held[hid]:
+                if now >= held.give_up_at:
+                    self.count("claims_held_expired")
+                    refusal = OwnershipRefusal(self.header(stream="claims"), hid, held.agent_id, "", "pending")
+                    held.reply.finish([(held.key, refusal)])
+                else:
+                    waiting.append(held)
+            if waiting:
+                self._held[hid] = waiting
+            else:
+                del self._held[hid]
 
     def _ack(self, key: str, ack: Ack) -> list[tuple[str, Frame]]:
         return [(key, Reply(self.header(stream="replies"), ack.ok, ack.reason, ack.version))]

@@ -12,6 +12,7 @@ from sarw_edge.nodes.claimer import Claimer
 from sarw_edge.nodes.coordinator import CoordinatorNode
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
+    AgentKind,
     Frame,
     Header,
     HologramMove,
@@ -21,7 +22,9 @@ from sarw_edge.protocol.frames import (
     HologramStates,
     ModelBlob,
     ModelRef,
+    OwnershipClaim,
     OwnershipGrant,
+    OwnershipRefusal,
     OwnershipRelease,
     Pose,
     Reply,
@@ -250,3 +253,37 @@ def test_a_journal_that_cannot_be_written_stops_the_node_before_any_ack() -> Non
     with pytest.raises(JournalFailed):
         late.query(keys.key(WS, "coord.claim", hologram_id="h"), claim)
     assert coord.failed
+
+
+def test_a_claim_in_the_window_is_answered_with_the_decision() -> None:
+    """A claim for a free hologram is held until its window settles, then
+    answered with the grant (the winner) or a refusal naming the winner."""
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params(claim_window_ms=50.0, tick_hz=100.0))
+    asker = ls.network.endpoint(WS, "asker")
+    asker.declare_token(keys.key(WS, "live", device_id="d", node_id="a", incarnation="i1"))
+    asker.declare_token(keys.key(WS, "live", device_id="d", node_id="b", incarnation="i2"))
+    ls.run_until(0.1)
+    answers: dict[str, list[tuple[float, Frame]]] = {"robot": [], "human": []}
+    for agent, kind, token in (("robot", AgentKind.ROBOT, "i1"), ("human", AgentKind.HUMAN, "i2")):
+        node_id = "a" if token == "i1" else "b"
+        claim = OwnershipClaim(
+            Header(ls.clock.now(), "map", "d/x"),
+            "h",
+            agent,
+            kind,
+            keys.key(WS, "live", device_id="d", node_id=node_id, incarnation=token),
+        )
+        asker.request(
+            keys.key(WS, "coord.claim", hologram_id="h"),
+            claim,
+            lambda rs, agent=agent: answers[agent].extend((ls.clock.now(), f) for _, f in rs),
+        )
+    ls.settle()
+    assert answers == {"robot": [], "human": []}  # held while the window is open
+    ls.run_until(0.3)
+    (t_h, grant), (t_r, refusal) = answers["human"][0], answers["robot"][0]
+    assert isinstance(grant, OwnershipGrant) and grant.agent_id == "human"
+    assert isinstance(refusal, OwnershipRefusal) and refusal.owner == "human" and refusal.reason == "held"
+    assert 0.15 <= t_h == t_r <= 0.17  # the window closes 50 ms after the first claim, at a tick
+    assert coord.core.owner("h") == "human" and coord.counters["claims_held"] == 2
