@@ -537,4 +537,29 @@ class GameEvent(Frame):
     value: float = 0.0
 
 
+
+@frame("ros_service_call")
+class RosServiceCall(Frame):
+    """A rosbridge service call relayed to the gateway whose client advertised
+    the service (a query on ``ros_srv/<service>``). ``args_json`` is the
+    call's ``args`` as JSON text; ``caller`` names the calling client (logs);
+    ``timeout_s`` is how long the caller waits (0: the answering gateway's own bound)."""
+
+    header: Header
+    service: str
+    args_json: str
+    caller: str = ""
+    timeout_s: float = 0.0
+
+
+@frame("ros_service_response")
+class RosServiceResponse(Frame):
+    """The advertising client's answer to a :class:`RosServiceCall`:
+    ``result`` and ``values`` (as JSON text; the error string when false)."""
+
+    header: Header
+    service: str
+    result: bool
+    values_json: str
+
 __all__ = [name for name in dir() if not name.startswith("_")]

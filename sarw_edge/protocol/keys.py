@@ -37,6 +37,7 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/health/<device_id>/<node_id>     NodeHealth
     sarw/<ws>/presence/<device_id>/<node_id>   NodePresence
     sarw/<ws>/ros/<topic...>                   RosMessage (rosbridge pass-through)
+    sarw/<ws>/ros_srv/<service...>             queryable: RosServiceCall -> RosServiceResponse (rosbridge services)
     sarw/<ws>/game/events                      GameEvent
     sarw/<ws>/sim/human/<human_id>/truth       HeadPose in map: a simulated human's true head (simulation only)
 """
@@ -88,6 +89,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "health": ("health/{device_id}/{node_id}", ("node_health",)),
     "presence": ("presence/{device_id}/{node_id}", ("node_presence",)),
     "ros": ("ros/{topic}", ("ros_message",)),
+    "ros.service": ("ros_srv/{topic}", ("ros_service_call", "ros_service_response")),
     "game.events": ("game/events", ("game_event",)),
     "sim.human": ("sim/human/{human_id}/truth", ("head_pose",)),
 }
