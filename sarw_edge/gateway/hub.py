@@ -17,6 +17,14 @@ and msg; a service a client advertised is called with id
 caller; a failed ``call_service`` is answered with ``result: false`` and the
 error text as ``values``; errors are otherwise only reported as ``status`` to
 a client that asked for them with ``set_level``.
+
+Services between gateways (``relay_services``): a service advertised here is
+reported as :class:`ServiceAdvertised` (and :class:`ServiceUnadvertised` when
+its last provider here went away), so that the gateway offers it on zenoh; a
+call of a service nobody here offers becomes :class:`RemoteServiceRequested`
+(answer with :meth:`Hub.reply_service`); a call coming from another gateway
+enters with :meth:`Hub.call_from_remote` and its answer leaves as
+:class:`RemoteServiceAnswered`.
 """
 
 from __future__ import annotations
@@ -82,6 +90,47 @@ class ServiceRequested:
 
 
 @dataclass(frozen=True)
+class RemoteServiceRequested:
+    """A call of a service no client here advertised and the gateway does not
+    answer itself: ask the other gateways; answer with :meth:`Hub.reply_service`.
+    ``timeout`` is the call's own (0: none given)."""
+
+    call_id: int
+    client: int
+    service: str
+    args: Any
+    timeout: float
+
+
+@dataclass(frozen=True)
+class ServiceAdvertised:
+    """A client here advertised ``service`` (the gateway offers it on zenoh)."""
+
+    client: int
+    service: str
+    type: str
+
+
+@dataclass(frozen=True)
+class ServiceUnadvertised:
+    """No client here provides ``service`` any more."""
+
+    service: str
+
+
+@dataclass(frozen=True)
+class RemoteServiceAnswered:
+    """The answer to :meth:`Hub.call_from_remote` number ``remote_id``: the
+    provider's ``service_response``, or ``ok`` false with the reason
+    (unadvertised, disconnected, timed out, no such service)."""
+
+    remote_id: int
+    service: str
+    ok: bool
+    values: Any
+
+
+@dataclass(frozen=True)
 class ClientError:
     client: int
     error: SarwError
@@ -94,7 +143,20 @@ class ClientClosed:
 
 _ROSAPI = ("/rosapi/topics", "/rosapi/topic_type", "/rosapi/services", "/rosapi/get_time")
 
-Event = ClientPublished | ClientSubscribed | ServiceRequested | ClientError | ClientClosed
+Event = (
+    ClientPublished
+    | ClientSubscribed
+    | ServiceRequested
+    | RemoteServiceRequested
+    | ServiceAdvertised
+    | ServiceUnadvertised
+    | RemoteServiceAnswered
+    | ClientError
+    | ClientClosed
+)
+
+#: ``_Call.caller`` of a call that came from another gateway
+REMOTE = -1
 
 
 @dataclass
@@ -108,6 +170,8 @@ class _Call:
     compression: Compression
     #: held in a pending table (counted in the caller's ``pending_calls``)
     stored: bool = False
+    #: for a call from another gateway (``caller`` is :data:`REMOTE`): its number
+    remote_id: int = 0
 
 
 class Hub:
@@ -115,7 +179,9 @@ class Hub:
 
     ``rule(topic)`` says how publications on a topic are routed (default: pass
     through); ``workspace_service(name)`` whether an unadvertised service is
-    answered by the gateway itself.
+    answered by the gateway itself; with ``relay_services`` a call of a
+    service nobody here offers is handed to the gateway
+    (:class:`RemoteServiceRequested`) instead of failing at once.
     """
 
     def __init__(
@@ -128,7 +194,9 @@ class Hub:
         cbor: bool = True,
         rosapi: bool = True,
         max_per_client: int = 10_000,
+        relay_services: bool = False,
     ) -> None:
+        self.relay_services = relay_services
         #: bound on each client's subscriptions, advertisements and pending calls
         self.max_per_client = max_per_client
         self.rosapi = rosapi
@@ -255,6 +323,7 @@ class Hub:
                 self.clients[old[0]].services.discard(op.service)
             self.services[op.service] = (c.id, op.type)
             c.services.add(op.service)
+            self._events.append(ServiceAdvertised(c.id, op.service, op.type))
         elif isinstance(op, ops.UnadvertiseService):
             if op.service in c.services:
                 self._unadvertise_service(c, op.service, f"service {op.service} unadvertised")
@@ -413,6 +482,13 @@ class Hub:
             )
             c.pending_calls += 1
             self._events.append(ServiceRequested(n, c.id, op.service, op.args))
+        elif self.relay_services:
+            n = next(self._call_ids)
+            self._ws_calls[n] = _Call(
+                c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression, stored=True
+            )
+            c.pending_calls += 1
+            self._events.append(RemoteServiceRequested(n, c.id, op.service, op.args, op.timeout))
         else:
             self._respond(
                 _Call(c.id, op.id, op.service, -1, deadline, op.fragment_size, op.compression),
@@ -443,6 +519,22 @@ class Hub:
         del self._calls[rid]
         self._respond(call, op.result, op.values if op.values is not None else {})
 
+    def call_from_remote(self, remote_id: int, service: str, args: Any, timeout: float, now: float) -> None:
+        """A call from another gateway of ``service``, which a client here
+        advertised: sent to that client; the answer comes back as
+        :class:`RemoteServiceAnswered` (``timeout`` > 0 bounds the wait)."""
+        deadline = now + timeout if timeout > 0 else float("inf")
+        call = _Call(REMOTE, None, service, -1, deadline, 0, Compression.NONE, remote_id=remote_id)
+        provider = self.services.get(service)
+        if provider is None or provider[0] not in self.clients:
+            self._respond(call, False, f"Service {service} does not exist")
+            return
+        call.provider = provider[0]
+        rid = f"service_request:{service}:{next(self._call_ids)}"
+        self._calls[rid] = call
+        req = {"op": "call_service", "id": rid, "service": service, "args": args}
+        self.clients[provider[0]].push(dumps(req))
+
     def reply_service(self, call_id: int, ok: bool, values: Any) -> bool:
         """The workspace's answer to a :class:`ServiceRequested`."""
         call = self._ws_calls.pop(call_id, None)
@@ -455,12 +547,16 @@ class Hub:
         c.services.discard(name)
         if self.services.get(name, (-1, ""))[0] == c.id:
             del self.services[name]
+            self._events.append(ServiceUnadvertised(name))
         for rid, call in list(self._calls.items()):
             if call.provider == c.id and call.service == name:
                 del self._calls[rid]
                 self._respond(call, False, why)
 
     def _respond(self, call: _Call, ok: bool, values: Any) -> None:
+        if call.caller == REMOTE:
+            self._events.append(RemoteServiceAnswered(call.remote_id, call.service, ok, values))
+            return
         c = self.clients.get(call.caller)
         if c is None:
             return

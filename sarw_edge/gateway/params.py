@@ -37,6 +37,10 @@ class GatewayParams:
     #: carry unmapped topics over zenoh (``sarw/<ws>/ros/<topic>``)
     pass_through: bool = True
     services_prefix: str = "/sarw"
+    #: relay rosbridge services between gateways (``sarw/<ws>/ros_srv/<service>``)
+    relay_services: bool = True
+    #: how long a call relayed to another gateway waits when the call gives no ``timeout``
+    service_timeout_s: float = 5.0
     #: stamp frames with the message's stamp (else the gateway's clock)
     use_message_stamps: bool = False
     tick_hz: float = 20.0
@@ -58,5 +62,10 @@ class GatewayParams:
         for name in ("queue_limit", "max_message_bytes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"params.{name}: expected >= 1, got {getattr(self, name)}", field=f"params.{name}")
+        if self.service_timeout_s <= 0:
+            raise ConfigError(
+                f"params.service_timeout_s: expected > 0, got {self.service_timeout_s}",
+                field="params.service_timeout_s",
+            )
         if self.release_after_s <= 0 or self.tick_hz <= 0:
             raise ConfigError("params.release_after_s, tick_hz: expected > 0", field="params.release_after_s")

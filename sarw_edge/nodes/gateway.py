@@ -20,7 +20,17 @@ What flows (see :mod:`sarw_edge.gateway.mapping` for the device file):
 * unmapped topics -> other clients, and over zenoh as RosMessage under
   ``sarw/<ws>/ros/<topic>`` (a gateway ignores its own echo);
 * services ``<services_prefix>/claim``, ``/release``, ``/list_holograms``
-  (and rosapi's ``topics``, ``topic_type``, ``services``, ``get_time``).
+  (and rosapi's ``topics``, ``topic_type``, ``services``, ``get_time``);
+* services clients advertise (``advertise_service``) -> a queryable on
+  ``sarw/<ws>/ros_srv/<service>`` while a client here provides it; a call of
+  a service no client here provides -> a query there (RosServiceCall, timeout
+  the call's ``timeout`` or ``service_timeout_s``), answered by the gateway
+  whose client provides it (forwarded to that client as ``call_service`` with
+  id ``service_request:<service>:<n>``; the query is held open, a deferred
+  answer, until its ``service_response``) as RosServiceResponse. No answer
+  (nobody provides it, the provider went away, timeout) -> ``result: false``
+  with the reason as ``values``. Several gateways offering one name all get
+  the call; the first successful answer wins.
 
 Security: ``tokens`` (any human) and each headset's own ``token`` (its
 connection may publish on that human's topics only) from the URL query or a
@@ -35,6 +45,8 @@ Run one: ``sarw-edge node gateway --id gw --workspace lab --params
 
 from __future__ import annotations
 
+import itertools
+import json
 import sys
 import threading
 from collections import deque
@@ -43,7 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sarw_edge.bus.base import Handle
+from sarw_edge.bus.base import Deferred, Handle, Replies
 from sarw_edge.errors import GatewayError, KeyExprError, ProtocolError, SarwError
 from sarw_edge.gateway import holds as hd
 from sarw_edge.gateway import rosmsg
@@ -54,7 +66,11 @@ from sarw_edge.gateway.hub import (
     ClientSubscribed,
     Event,
     Hub,
+    RemoteServiceAnswered,
+    RemoteServiceRequested,
+    ServiceAdvertised,
     ServiceRequested,
+    ServiceUnadvertised,
 )
 from sarw_edge.gateway.mapping import Bound, Mapping, Role, Route
 from sarw_edge.gateway.ops import canonical_type
@@ -83,6 +99,8 @@ from sarw_edge.protocol.frames import (
     Pose,
     Reply,
     RosMessage,
+    RosServiceCall,
+    RosServiceResponse,
     SpatialMesh,
 )
 from sarw_edge.protocol.wire import decode_sample
@@ -103,6 +121,7 @@ class Gateway(Node[GatewayParams]):
             max_message_bytes=p.max_message_bytes,
             rule=self.mapping.rule,
             workspace_service=services.__contains__,
+            relay_services=p.relay_services,
         )
         self.hub.known_topics = {r.template: r.type for r in self.mapping.routes if not r.per_hologram}
         self.hub.known_services = sorted(services)
@@ -112,6 +131,13 @@ class Gateway(Node[GatewayParams]):
         self._tokens: dict[int, tuple[str, Handle]] = {}
         self._client_human: dict[int, str] = {}
         self._claim_calls: dict[tuple[int, str], list[int]] = {}
+        #: services offered on zenoh for clients here: name -> queryable
+        self._srv_decls: dict[str, Handle] = {}
+        #: calls from other gateways waiting for a client here: number -> (key, answer)
+        self._srv_in: dict[int, tuple[str, Deferred]] = {}
+        self._srv_ids = itertools.count(1)
+        #: calls of clients here sent to other gateways: hub call id -> deadline
+        self._srv_out: dict[int, float] = {}
         self._ev_lock = threading.Lock()
         self._ev_pubs: deque[ClientPublished] = deque(maxlen=p.event_limit)
         self._ev_other: list[Event] = []
@@ -163,6 +189,12 @@ class Gateway(Node[GatewayParams]):
         for _, h in self._tokens.values():
             h.undeclare()
         self._tokens.clear()
+        for h in self._srv_decls.values():
+            h.undeclare()
+        self._srv_decls.clear()
+        for key, d in self._srv_in.values():
+            d.finish([(key, self._srv_response(key, False, "gateway stopped"))])
+        self._srv_in.clear()
 
     def _key(self, stream: str, **ids: str) -> str:
         """:meth:`key`, cached: building a key checks every id, and the hot
@@ -247,6 +279,19 @@ class Gateway(Node[GatewayParams]):
                 self._send_current(ev.client, b)
         elif isinstance(ev, ServiceRequested):
             self._service(ev, now)
+        elif isinstance(ev, RemoteServiceRequested):
+            self._call_remote(ev, now)
+        elif isinstance(ev, RemoteServiceAnswered):
+            got = self._srv_in.pop(ev.remote_id, None)
+            if got is not None:
+                got[1].finish([(got[0], self._srv_response(got[0], ev.ok, ev.values))])
+        elif isinstance(ev, ServiceAdvertised):
+            self._offer_service(ev.service)
+        elif isinstance(ev, ServiceUnadvertised):
+            h = self._srv_decls.pop(ev.service, None)
+            if h is not None:
+                h.undeclare()
+                self._handles.remove(h)
         elif isinstance(ev, ClientError):
             self.rejections.record(f"client {ev.client}", ev.error, now)
         elif isinstance(ev, ClientClosed):
@@ -625,8 +670,93 @@ class Gateway(Node[GatewayParams]):
         values = rosmsg.hologram_list(sorted(states.values(), key=lambda s: s.hologram_id))
         self.runner.submit(lambda hub, now: hub.reply_service(call, True, values))
 
+    # ------------------------------------------------------------------ services between gateways
+
+    def _srv_key(self, service: str) -> str | None:
+        try:
+            return self._key("ros.service", topic=service.strip("/"))
+        except KeyExprError:
+            return None
+
+    def _offer_service(self, service: str) -> None:
+        if service in self._srv_decls:
+            return
+        key = self._srv_key(service)
+        if key is None:
+            self.count("ros_srv_unkeyable")
+            return
+        self._srv_decls[service] = self.queryable(key, self._on_service_query)
+
+    def _srv_response(self, key: str, ok: bool, values: Any) -> RosServiceResponse:
+        service = "/" + keys.parse(key).ids.get("topic", "")
+        return RosServiceResponse(self.header(stream="ros_srv"), service, ok, dumps(values))
+
+    def _on_service_query(self, key: str, frame: Frame | None) -> Replies | Deferred:
+        """Another gateway's client calls a service a client here advertised."""
+        if not isinstance(frame, RosServiceCall):
+            got = type(frame).__name__ if frame is not None else "no payload"
+            return [(key, self._srv_response(key, False, f"payload: expected a ros_service_call, got {got}"))]
+        try:
+            args = json.loads(frame.args_json) if frame.args_json else {}
+        except ValueError as err:
+            args = err
+        if not isinstance(args, (dict, list)):
+            why = f"args_json: expected a JSON object or list, got {frame.args_json[:80]!r}"
+            return [(key, self._srv_response(key, False, why))]
+        self.count("ros_srv_in")
+        n = next(self._srv_ids)
+        d = Deferred()
+        self._srv_in[n] = (key, d)
+        service = "/" + frame.service.strip("/")
+        timeout = frame.timeout_s if frame.timeout_s > 0 else self.params.service_timeout_s
+        self.runner.submit(lambda hub, now: hub.call_from_remote(n, service, args, timeout, now))
+        return d
+
+    def _call_remote(self, ev: RemoteServiceRequested, now: float) -> None:
+        """A client here calls a service no client here provides: ask the
+        gateway whose client does."""
+        call = ev.call_id
+
+        def fail(why: str) -> None:
+            self.runner.submit(lambda hub, now: hub.reply_service(call, False, why))
+
+        key = self._srv_key(ev.service)
+        if key is None:
+            fail(f"Service {ev.service} does not exist")
+            return
+        timeout = ev.timeout if ev.timeout > 0 else self.params.service_timeout_s
+        self._srv_out[call] = now + timeout
+        self.count("ros_srv_out")
+        req = RosServiceCall(
+            self.header(stream="ros_srv"), ev.service, dumps(ev.args), f"{self.source}/c{ev.client}", timeout
+        )
+
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            if self._srv_out.pop(call, None) is None:
+                return  # timed out here already
+            answers = [f for _, f in replies if isinstance(f, RosServiceResponse)]
+            best = next((f for f in answers if f.result), answers[0] if answers else None)
+            if best is None:
+                fail(f"Service {ev.service} does not exist (no gateway answered within {timeout:g} s)")
+                return
+            try:
+                values = json.loads(best.values_json)
+            except ValueError:
+                values = best.values_json
+            self.runner.submit(lambda hub, now: hub.reply_service(call, best.result, values))
+
+        self.request(key, req, on_reply, timeout)
+
     def tick(self, now: float) -> None:
         self._run(self.holds.tick(now), now)
+        for call, deadline in list(self._srv_out.items()):
+            if now >= deadline:  # the bus did not time the query out (the memory bus never does)
+                del self._srv_out[call]
+                self.runner.submit(lambda hub, now, call=call: hub.reply_service(call, False, "Timeout exceeded"))  # type: ignore[misc]
+        if isinstance(self.runner, InlineRunner):  # no server loop ticks the hub
+            due = self.hub.next_deadline()
+            if due is not None and now >= due:
+                self.runner.submit(lambda hub, now: hub.tick(now))
 
 
 NODE = Gateway
