@@ -158,13 +158,13 @@ def encode(frame: Frame) -> bytes:
     return cast(bytes, _PACKER.pack(st.enc(frame, MSGPACK)))
 
 
-def decode(data: bytes | bytearray | memoryview, expected: type[F] | None = None, limits: Limits = DEFAULT_LIMITS) -> F:
-    """msgpack bytes -> validated frame. Raises only :class:`ProtocolError`."""
+def _check_size(payload: object, limits: Limits, what: str, cause: str) -> None:
+    """Refuse a payload that is not sized like ``what`` or is over the limit."""
     try:
-        size = len(data)
+        size = len(payload)  # type: ignore[arg-type]
     except TypeError as err:
         raise DecodeError(
-            f"payload: expected bytes, got {type(data).__name__}", field="payload", cause="msgpack"
+            f"payload: expected {what}, got {type(payload).__name__}", field="payload", cause=cause
         ) from err
     if size > limits.max_bytes:
         raise DecodeError(
@@ -172,6 +172,11 @@ def decode(data: bytes | bytearray | memoryview, expected: type[F] | None = None
             field="payload",
             cause="too_large",
         )
+
+
+def decode(data: bytes | bytearray | memoryview, expected: type[F] | None = None, limits: Limits = DEFAULT_LIMITS) -> F:
+    """msgpack bytes -> validated frame. Raises only :class:`ProtocolError`."""
+    _check_size(data, limits, "bytes", "msgpack")
     try:
         obj = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False, ext_hook=_no_ext)
     except Exception as err:  # ValueError, ExtraData, FormatError, StackError, ... on hostile input
@@ -197,18 +202,7 @@ def to_json(frame: Frame) -> str:
 
 def from_json(text: str | bytes, expected: type[F] | None = None, limits: Limits = DEFAULT_LIMITS) -> F:
     """Canonical JSON -> validated frame. Raises only :class:`ProtocolError`."""
-    try:
-        size = len(text)
-    except TypeError as err:
-        raise DecodeError(
-            f"payload: expected JSON text, got {type(text).__name__}", field="payload", cause="json"
-        ) from err
-    if size > limits.max_bytes:
-        raise DecodeError(
-            f"payload: expected at most {limits.max_bytes} bytes (the limit), got {size}",
-            field="payload",
-            cause="too_large",
-        )
+    _check_size(text, limits, "JSON text", "json")
     try:
         obj = json.loads(text)
     except (ValueError, TypeError, RecursionError) as err:  # UnicodeDecodeError is a ValueError
