@@ -15,5 +15,9 @@ Layers, from the wire inwards::
     holds.py     holograms a headset moves, claimed on the human's behalf
 
 The node that wires them to the workspace is :mod:`sarw_edge.nodes.gateway`
-(``kind: gateway``); ``deploy/gateway.yaml`` is a device file with it.
+(``kind: gateway``); ``deploy/gateway.yaml`` is a device file with it. Between
+gateways, unmapped topics travel as RosMessage on ``sarw/<ws>/ros/<topic>`` and
+services clients advertise as queries on ``sarw/<ws>/ros_srv/<service>``
+(RosServiceCall -> RosServiceResponse, answered when the providing client
+answers), so a client of one gateway calls a service a client of another offers.
 """

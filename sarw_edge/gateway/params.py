@@ -41,6 +41,8 @@ class GatewayParams:
     relay_services: bool = True
     #: how long a call relayed to another gateway waits when the call gives no ``timeout``
     service_timeout_s: float = 5.0
+    #: calls from other gateways waiting for a client here, at most
+    max_remote_calls: int = 1000
     #: stamp frames with the message's stamp (else the gateway's clock)
     use_message_stamps: bool = False
     tick_hz: float = 20.0
@@ -59,7 +61,7 @@ class GatewayParams:
             raise ConfigError("params.tls_cert/tls_key: expected both or neither", field="params.tls_key")
         if not 0 <= self.port <= 65535:
             raise ConfigError(f"params.port: expected 0..65535, got {self.port}", field="params.port")
-        for name in ("queue_limit", "max_message_bytes"):
+        for name in ("queue_limit", "max_message_bytes", "max_remote_calls"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"params.{name}: expected >= 1, got {getattr(self, name)}", field=f"params.{name}")
         if self.service_timeout_s <= 0:

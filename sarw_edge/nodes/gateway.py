@@ -29,8 +29,9 @@ What flows (see :mod:`sarw_edge.gateway.mapping` for the device file):
   id ``service_request:<service>:<n>``; the query is held open, a deferred
   answer, until its ``service_response``) as RosServiceResponse. No answer
   (nobody provides it, the provider went away, timeout) -> ``result: false``
-  with the reason as ``values``. Several gateways offering one name all get
-  the call; the first successful answer wins.
+  with the reason as ``values``. Where several gateways offer one name, each
+  may get the call; the first successful answer wins. At most
+  ``max_remote_calls`` calls from other gateways wait at once (more are refused).
 
 Security: ``tokens`` (any human) and each headset's own ``token`` (its
 connection may publish on that human's topics only) from the URL query or a
@@ -45,6 +46,7 @@ Run one: ``sarw-edge node gateway --id gw --workspace lab --params
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import sys
@@ -133,8 +135,8 @@ class Gateway(Node[GatewayParams]):
         self._claim_calls: dict[tuple[int, str], list[int]] = {}
         #: services offered on zenoh for clients here: name -> queryable
         self._srv_decls: dict[str, Handle] = {}
-        #: calls from other gateways waiting for a client here: number -> (key, answer)
-        self._srv_in: dict[int, tuple[str, Deferred]] = {}
+        #: calls from other gateways waiting for a client here: number -> (key, service, answer)
+        self._srv_in: dict[int, tuple[str, str, Deferred]] = {}
         self._srv_ids = itertools.count(1)
         #: calls of clients here sent to other gateways: hub call id -> deadline
         self._srv_out: dict[int, float] = {}
@@ -192,8 +194,8 @@ class Gateway(Node[GatewayParams]):
         for h in self._srv_decls.values():
             h.undeclare()
         self._srv_decls.clear()
-        for key, d in self._srv_in.values():
-            d.finish([(key, self._srv_response(key, False, "gateway stopped"))])
+        for key, service, d in self._srv_in.values():
+            d.finish([(key, self._srv_response(service, False, "gateway stopped"))])
         self._srv_in.clear()
 
     def _key(self, stream: str, **ids: str) -> str:
@@ -284,7 +286,8 @@ class Gateway(Node[GatewayParams]):
         elif isinstance(ev, RemoteServiceAnswered):
             got = self._srv_in.pop(ev.remote_id, None)
             if got is not None:
-                got[1].finish([(got[0], self._srv_response(got[0], ev.ok, ev.values))])
+                key, service, d = got
+                d.finish([(key, self._srv_response(service, ev.ok, ev.values))])
         elif isinstance(ev, ServiceAdvertised):
             self._offer_service(ev.service)
         elif isinstance(ev, ServiceUnadvertised):
@@ -685,29 +688,31 @@ class Gateway(Node[GatewayParams]):
         if key is None:
             self.count("ros_srv_unkeyable")
             return
-        self._srv_decls[service] = self.queryable(key, self._on_service_query)
+        self._srv_decls[service] = self.queryable(key, lambda _k, frame: self._on_service_query(key, service, frame))
 
-    def _srv_response(self, key: str, ok: bool, values: Any) -> RosServiceResponse:
-        service = "/" + keys.parse(key).ids.get("topic", "")
+    def _srv_response(self, service: str, ok: bool, values: Any) -> RosServiceResponse:
         return RosServiceResponse(self.header(stream="ros_srv"), service, ok, dumps(values))
 
-    def _on_service_query(self, key: str, frame: Frame | None) -> Replies | Deferred:
-        """Another gateway's client calls a service a client here advertised."""
+    def _on_service_query(self, key: str, service: str, frame: Frame | None) -> Replies | Deferred:
+        """Another gateway's client calls ``service``, which a client here
+        advertised (``key``: its queryable's key, where the answer goes)."""
         if not isinstance(frame, RosServiceCall):
             got = type(frame).__name__ if frame is not None else "no payload"
-            return [(key, self._srv_response(key, False, f"payload: expected a ros_service_call, got {got}"))]
-        try:
+            return [(key, self._srv_response(service, False, f"payload: expected a ros_service_call, got {got}"))]
+        args: Any = None
+        with contextlib.suppress(ValueError):
             args = json.loads(frame.args_json) if frame.args_json else {}
-        except ValueError as err:
-            args = err
         if not isinstance(args, (dict, list)):
             why = f"args_json: expected a JSON object or list, got {frame.args_json[:80]!r}"
-            return [(key, self._srv_response(key, False, why))]
+            return [(key, self._srv_response(service, False, why))]
+        if len(self._srv_in) >= self.params.max_remote_calls:
+            self.count("ros_srv_refused")
+            why = f"{service}: {len(self._srv_in)} calls from other gateways pending here already"
+            return [(key, self._srv_response(service, False, why))]
         self.count("ros_srv_in")
         n = next(self._srv_ids)
         d = Deferred()
-        self._srv_in[n] = (key, d)
-        service = "/" + frame.service.strip("/")
+        self._srv_in[n] = (key, service, d)
         timeout = frame.timeout_s if frame.timeout_s > 0 else self.params.service_timeout_s
         self.runner.submit(lambda hub, now: hub.call_from_remote(n, service, args, timeout, now))
         return d

@@ -270,3 +270,35 @@ def test_unmapped_topics_pass_between_two_gateways_once(world: World) -> None:
     finally:
         a.close()
         b.close()
+
+
+def test_a_service_advertised_through_one_gateway_is_called_through_the_other(world: World) -> None:
+    a, b = client(world.ws_a), client(world.ws_b)
+    try:
+
+        def add(req: Any, resp: Any) -> bool:
+            resp["sum"] = req["a"] + req["b"]
+            return True
+
+        svc = roslibpy.Service(a, "/add_two_ints", "rospy_tutorials/AddTwoInts")
+        svc.advertise(add)
+        remote = roslibpy.Service(b, "/add_two_ints", "rospy_tutorials/AddTwoInts")
+        result: Any = None
+        deadline = time.monotonic() + 10
+        while result is None:  # until gateway a's queryable is declared and known to the router
+            try:
+                result = remote.call(roslibpy.ServiceRequest({"a": 2, "b": 40}), timeout=10)
+            except roslibpy.core.ServiceException:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+        assert result["sum"] == 42
+        svc.unadvertise()
+        deadline = time.monotonic() + 10
+        with pytest.raises(roslibpy.core.ServiceException, match="does not exist"):
+            while time.monotonic() < deadline:
+                remote.call(roslibpy.ServiceRequest({"a": 1, "b": 1}), timeout=10)
+                time.sleep(0.1)
+    finally:
+        a.close()
+        b.close()

@@ -154,3 +154,22 @@ def test_workspace_and_rosapi_services_are_not_relayed(two: Any) -> None:
     send(ls, gwb, caller, op="call_service", id="t", service="/rosapi/get_time", args={})
     assert received(caller, "service_response")[0]["result"] is True
     assert "ros_srv_out" not in gwb.counters
+
+
+def test_calls_from_other_gateways_are_bounded() -> None:
+    ls = Lockstep(WS, health=False)
+    try:
+        gwa = ls.add(Gateway, "gwa", {"max_remote_calls": 2})
+        gwb = ls.add(Gateway, "gwb", {})
+        assert isinstance(gwa, Gateway) and isinstance(gwb, Gateway)
+        provider = advertise(ls, gwa)
+        caller = runner(gwb).connect()
+        for i in range(3):
+            runner(gwb).feed(caller, json.dumps({"op": "call_service", "id": i, "service": SVC, "args": {}}))
+        settle(ls)
+        [refused] = received(caller, "service_response")
+        assert refused["result"] is False and "pending" in refused["values"]
+        assert len(received(provider, "call_service")) == 2
+        assert gwa.counters["ros_srv_refused"] == 1
+    finally:
+        ls.close()
