@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from sarw_edge.gateway.hub import Hub, RemoteServiceAnswered, ServiceAdvertised, ServiceUnadvertised
 from sarw_edge.gateway.server import InlineRunner
 from sarw_edge.gateway.session import ClientSession
 from sarw_edge.node.lockstep import Lockstep
@@ -173,3 +174,23 @@ def test_calls_from_other_gateways_are_bounded() -> None:
         assert gwa.counters["ros_srv_refused"] == 1
     finally:
         ls.close()
+
+
+def test_hub_reports_a_service_gone_only_when_its_last_provider_here_went() -> None:
+    hub = Hub(relay_services=True)
+    c1, c2 = hub.open_client(), hub.open_client()
+    adv = json.dumps({"op": "advertise_service", "service": SVC, "type": "t/T"})
+    hub.receive(c1, adv, 0.0)
+    hub.receive(c2, adv, 0.0)  # c2 takes it over
+    assert [type(e) for e in hub.take_events()] == [ServiceAdvertised, ServiceAdvertised]
+    hub.close_client(c1, 0.0)
+    assert not [e for e in hub.take_events() if isinstance(e, ServiceUnadvertised)]
+    hub.call_from_remote(9, SVC, {"a": 1}, 0.5, 0.0)
+    [req] = [json.loads(x) for x in c2.data_to_send() if isinstance(x, str)]
+    assert req["op"] == "call_service" and req["args"] == {"a": 1}
+    hub.tick(1.0)  # the remote call's own deadline
+    assert hub.take_events() == [RemoteServiceAnswered(9, SVC, False, "Timeout exceeded")]
+    hub.receive(c2, json.dumps({"op": "unadvertise_service", "service": SVC}), 1.0)
+    assert hub.take_events() == [ServiceUnadvertised(SVC)]
+    hub.call_from_remote(10, SVC, {}, 0.0, 1.0)
+    assert hub.take_events() == [RemoteServiceAnswered(10, SVC, False, f"Service {SVC} does not exist")]
