@@ -153,6 +153,12 @@ class Node(Generic[P]):
         self._handles.append(h)
         return h
 
+    def undeclare(self, handle: Handle) -> None:
+        """Withdraw one subscription, queryable or watch before the node closes."""
+        if handle in self._handles:
+            self._handles.remove(handle)
+        handle.undeclare()
+
     def count(self, name: str, n: float = 1.0) -> None:
         self.counters[name] = self.counters.get(name, 0.0) + n
 

@@ -293,8 +293,7 @@ class Gateway(Node[GatewayParams]):
         elif isinstance(ev, ServiceUnadvertised):
             h = self._srv_decls.pop(ev.service, None)
             if h is not None:
-                h.undeclare()
-                self._handles.remove(h)
+                self.undeclare(h)
         elif isinstance(ev, ClientError):
             self.rejections.record(f"client {ev.client}", ev.error, now)
         elif isinstance(ev, ClientClosed):
