@@ -118,9 +118,14 @@ class Bus(ABC):
         """Send ``frame`` on the concrete ``key``."""
 
     @abstractmethod
-    def subscribe(self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None) -> Handle:
+    def subscribe(
+        self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None, latest: bool = False
+    ) -> Handle:
         """Call ``handler(key, frame)`` on the node thread for each valid frame
-        on ``keyexpr`` (of type ``expected`` when given)."""
+        on ``keyexpr`` (of type ``expected`` when given). With ``latest``, frames
+        of one key that arrive while the node is busy replace each other: the
+        handler gets the newest (poses to a node slower than their rate), and a
+        slow node never queues more than one frame per key."""
 
     @abstractmethod
     def declare_queryable(self, keyexpr: str, handler: QueryHandler) -> Handle:

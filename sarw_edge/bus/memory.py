@@ -28,6 +28,8 @@ class _Decl:
     expected: type[Frame] | None = None
     id: int = 0
     alive: bool = True
+    #: with ``latest``: key -> newest bytes not yet delivered
+    newest: dict[str, bytes] | None = None
 
     def undeclare(self) -> None:
         if self.alive:
@@ -103,7 +105,18 @@ class MemoryBus(Bus):
         self.network.published += 1
         for d in self.network._of("sub"):
             if keys.matches(d.keyexpr, key):
-                d.owner.inbox.post(d.owner._deliver, d, key, data)
+                if d.newest is None:
+                    d.owner.inbox.post(d.owner._deliver, d, key, data)
+                else:
+                    if key not in d.newest:
+                        d.owner.inbox.post(d.owner._deliver_newest, d, key)
+                    d.newest[key] = data
+
+    def _deliver_newest(self, d: _Decl, key: str) -> None:
+        assert d.newest is not None
+        data = d.newest.pop(key, None)
+        if data is not None:
+            self._deliver(d, key, data)
 
     def _deliver(self, d: _Decl, key: str, data: bytes) -> None:
         if not d.alive:
@@ -116,9 +129,11 @@ class MemoryBus(Bus):
         assert d.fn is not None
         d.fn(key, frame)
 
-    def subscribe(self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None) -> _Decl:
+    def subscribe(
+        self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None, latest: bool = False
+    ) -> _Decl:
         self._check()
-        return self.network._add(_Decl(self, keyexpr, "sub", handler, expected))
+        return self.network._add(_Decl(self, keyexpr, "sub", handler, expected, newest={} if latest else None))
 
     def declare_queryable(self, keyexpr: str, handler: QueryHandler) -> _Decl:
         self._check()

@@ -243,13 +243,23 @@ class ZenohBus(Bus):
 
     # ------------------------------------------------------------------ subscribe
 
-    def subscribe(self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None) -> _Decl:
+    def subscribe(
+        self, keyexpr: str, handler: Handler, expected: type[Frame] | None = None, latest: bool = False
+    ) -> _Decl:
         self._check()
         holder: list[_Decl] = []
+        newest: dict[str, Frame] = {}  # with ``latest``: key -> frame not yet delivered
+        newest_lock = threading.Lock()
 
         def deliver(key: str, frame: Frame) -> None:
             if holder and holder[0].alive:
                 handler(key, frame)
+
+        def deliver_newest(key: str) -> None:
+            with newest_lock:
+                frame = newest.pop(key, None)
+            if frame is not None:
+                deliver(key, frame)
 
         def on_sample(sample: zenoh.Sample) -> None:
             if sample.kind != zenoh.SampleKind.PUT:
@@ -258,8 +268,14 @@ class ZenohBus(Bus):
             got = self._decode(key, sample.payload.to_bytes(), expected)
             if isinstance(got, ProtocolError):
                 self.inbox.post(self._reject, key, got)
-            else:
+            elif not latest:
                 self.inbox.post(deliver, key, got)
+            else:
+                with newest_lock:
+                    waiting = key in newest
+                    newest[key] = got
+                if not waiting:
+                    self.inbox.post(deliver_newest, key)
 
         d = self._declare(lambda: self.session.declare_subscriber(keyexpr, _direct(on_sample)), keyexpr)
         holder.append(d)

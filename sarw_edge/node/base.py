@@ -135,8 +135,12 @@ class Node(Generic[P]):
     def publish(self, key: str, frame: Frame) -> None:
         self.bus.publish(key, frame)
 
-    def subscribe(self, keyexpr: str, expected: type[F] | None, handler: Callable[[str, F], None]) -> Handle:
-        h = self.bus.subscribe(keyexpr, self._guard(handler), expected)
+    def subscribe(
+        self, keyexpr: str, expected: type[F] | None, handler: Callable[[str, F], None], latest: bool = False
+    ) -> Handle:
+        """Handle frames on ``keyexpr``; ``latest``: only the newest per key when
+        they come faster than the node handles them (see :meth:`Bus.subscribe`)."""
+        h = self.bus.subscribe(keyexpr, self._guard(handler), expected, latest)
         self._handles.append(h)
         return h
 

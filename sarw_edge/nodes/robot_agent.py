@@ -171,7 +171,7 @@ class RobotAgent(Node[RobotAgentParams]):
         self.refused: dict[str, float] = {}
         self.decisions: list[tuple[float, str, str]] = []
         self.subscribe(self.pattern("human.vpt.objects"), VptObjects, self.on_vpt)
-        self.subscribe(self.pattern("robot.pose"), RobotPose, self.on_pose)
+        self.subscribe(self.pattern("robot.pose"), RobotPose, self.on_pose, latest=True)
         self.subscribe(self.pattern("robot.cmd"), RobotCommand, self.on_cmd)
         self.subscribe(self.pattern("game.events"), GameEvent, self.on_game)
         self.active = not p.wait_for_start

@@ -188,7 +188,7 @@ class VptWorker(Node[VptWorkerParams]):
         self._heard: set[Incarnation] = set()
         self._next_announce = self.clock.now() + p.announce_s
 
-        self.subscribe(self.pattern("human.head_map"), HeadPose, self.on_head)
+        self.subscribe(self.pattern("human.head_map"), HeadPose, self.on_head, latest=True)
         self.subscribe(self.pattern("holograms.state"), HologramStates, self.on_states)
         self.subscribe(self.pattern("hologram.state"), HologramStates, self.on_states)
         self.subscribe(self.pattern("human.mesh"), SpatialMesh, self.on_mesh)

@@ -537,7 +537,6 @@ class GameEvent(Frame):
     value: float = 0.0
 
 
-
 @frame("ros_service_call")
 class RosServiceCall(Frame):
     """A rosbridge service call relayed to the gateway whose client advertised
@@ -561,5 +560,6 @@ class RosServiceResponse(Frame):
     service: str
     result: bool
     values_json: str
+
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -294,3 +294,21 @@ def test_a_deferred_answer_reaches_the_querier(net: tuple[ZenohBus, ZenohBus]) -
             assert [f.msg_json for _, f in late[0]] == ['{"data": 7}']  # type: ignore[attr-defined]
     finally:
         q.undeclare()
+
+
+def test_latest_subscription_gives_the_newest_frame_to_a_busy_node(net: tuple[ZenohBus, ZenohBus]) -> None:
+    a, b = net
+    got: list[int] = []
+    key = keys.key(WS, "ros", topic="latest/x")
+    sub = b.subscribe(f"sarw/{WS}/ros/latest/**", lambda k, f: got.append(f.header.seq), RosMessage, latest=True)
+    try:
+        # the route first: publish until one arrives
+        assert wait_for(lambda: a.publish(key, ros("latest/x", 0)) is None and bool(got), 20, drain=b)
+        b.inbox.drain()
+        got.clear()
+        for n in range(1, 201):  # the node is busy: nobody drains meanwhile
+            a.publish(key, ros("latest/x", n))
+        assert wait_for(lambda: (bool(b.inbox.drain(timeout=0.05)) and 200 in got) or 200 in got, 20)
+        assert got[-1] == 200 and len(got) < 200 and got == sorted(got)
+    finally:
+        sub.undeclare()

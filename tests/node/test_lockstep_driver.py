@@ -12,6 +12,7 @@ from sarw_edge.node import Lockstep, Node, SimClock, parse_params
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     Frame,
+    Header,
     HeadPose,
     HologramStates,
     NodeHealth,
@@ -177,3 +178,20 @@ def test_a_deferred_answer_arrives_when_the_handler_finishes() -> None:
     assert got == [] and len(later.held) == 1
     ls.run_until(0.6)
     assert got == [(0.5, 1)]  # answered by the tick at 0.5 s
+
+
+def test_latest_subscriptions_keep_only_the_newest_frame_per_key() -> None:
+    ls = Lockstep(workspace="t")
+    got: list[tuple[str, float]] = []
+    listener = ls.add(Pub, "listener", {"rate_hz": 0.0})
+    listener.subscribe(
+        keys.pattern("t", "human.head"), HeadPose, lambda k, f: got.append((f.human_id, f.pose.position[0])), True
+    )
+    sender = ls.network.endpoint("t", "sender")
+    for i in range(5):
+        for hid in ("h1", "h2"):
+            sender.publish(
+                keys.key("t", "human.head", human_id=hid), HeadPose(Header(), hid, Pose((float(i), 0.0, 0.0)))
+            )
+    ls.settle()
+    assert got == [("h1", 4.0), ("h2", 4.0)]  # one per key, the newest, in first-arrival order
