@@ -36,124 +36,25 @@ from typing import Any
 
 from sarw_edge.errors import SarwError
 from sarw_edge.gateway import ops
+from sarw_edge.gateway.events import (
+    PASS_THROUGH,
+    ClientClosed,
+    ClientError,
+    ClientPublished,
+    ClientSubscribed,
+    Event,
+    RemoteServiceAnswered,
+    RemoteServiceRequested,
+    ServiceAdvertised,
+    ServiceRequested,
+    ServiceUnadvertised,
+    TopicRule,
+)
 from sarw_edge.gateway.ops import Compression, Id, Level
 from sarw_edge.gateway.session import ClientSession, Delivery, Subscription
 from sarw_edge.gateway.wire import HAVE_CBOR, WireError, decode_binary, decode_text, dumps, fragments
 
-
-@dataclass(frozen=True)
-class TopicRule:
-    """How the hub treats a client's publication on a topic.
-
-    ``relay_local``: deliver it to this gateway's subscribers (as a rosbridge
-    server would). ``external``: report it as :class:`ClientPublished` (the
-    gateway maps it to the workspace or passes it through zenoh).
-    """
-
-    relay_local: bool = True
-    external: bool = True
-    #: the human whose mapped topic this is ("" for unmapped topics)
-    human: str = ""
-
-
-PASS_THROUGH = TopicRule()
-
-
-# --------------------------------------------------------------------------- events
-
-
-@dataclass(frozen=True)
-class ClientPublished:
-    client: int
-    topic: str
-    type: str
-    msg: dict[str, Any]
-    msg_json: str
-
-
-@dataclass(frozen=True)
-class ClientSubscribed:
-    client: int
-    topic: str
-    type: str
-
-
-@dataclass(frozen=True)
-class ServiceRequested:
-    """A call of a service no client advertised but the workspace offers;
-    answer with :meth:`Hub.reply_service`."""
-
-    call_id: int
-    client: int
-    service: str
-    args: Any
-
-
-@dataclass(frozen=True)
-class RemoteServiceRequested:
-    """A call of a service no client here advertised and the gateway does not
-    answer itself: ask the other gateways; answer with :meth:`Hub.reply_service`.
-    ``timeout`` is the call's own (0: none given)."""
-
-    call_id: int
-    client: int
-    service: str
-    args: Any
-    timeout: float
-
-
-@dataclass(frozen=True)
-class ServiceAdvertised:
-    """A client here advertised ``service`` (the gateway offers it on zenoh)."""
-
-    client: int
-    service: str
-    type: str
-
-
-@dataclass(frozen=True)
-class ServiceUnadvertised:
-    """No client here provides ``service`` any more."""
-
-    service: str
-
-
-@dataclass(frozen=True)
-class RemoteServiceAnswered:
-    """The answer to :meth:`Hub.call_from_remote` number ``remote_id``: the
-    provider's ``service_response``, or ``ok`` false with the reason
-    (unadvertised, disconnected, timed out, no such service)."""
-
-    remote_id: int
-    service: str
-    ok: bool
-    values: Any
-
-
-@dataclass(frozen=True)
-class ClientError:
-    client: int
-    error: SarwError
-
-
-@dataclass(frozen=True)
-class ClientClosed:
-    client: int
-
-
 _ROSAPI = ("/rosapi/topics", "/rosapi/topic_type", "/rosapi/services", "/rosapi/get_time")
-
-Event = (
-    ClientPublished
-    | ClientSubscribed
-    | ServiceRequested
-    | RemoteServiceRequested
-    | ServiceAdvertised
-    | ServiceUnadvertised
-    | RemoteServiceAnswered
-    | ClientError
-    | ClientClosed
-)
 
 #: ``_Call.caller`` of a call that came from another gateway
 REMOTE = -1
@@ -628,3 +529,20 @@ class Hub:
         if op_id is not None:
             st["id"] = op_id
         c.push(dumps(st))
+
+
+__all__ = [
+    "PASS_THROUGH",
+    "ClientClosed",
+    "ClientError",
+    "ClientPublished",
+    "ClientSubscribed",
+    "Event",
+    "Hub",
+    "RemoteServiceAnswered",
+    "RemoteServiceRequested",
+    "ServiceAdvertised",
+    "ServiceRequested",
+    "ServiceUnadvertised",
+    "TopicRule",
+]
