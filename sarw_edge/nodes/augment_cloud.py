@@ -3,9 +3,16 @@
 Inputs (for the robot ``robot_id``):
 
 * ``robot.cloud`` (PointCloud in the robot's camera frame, the optical frame);
-* ``robot.pose`` (RobotPose, ``T_map_base_link``), buffered and interpolated
-  at each cloud's stamp; the camera's mount ``T_base_cam`` comes from the
-  params (``camera_mount: [x, y, z, roll, pitch, yaw]``, as ``sim-robot``);
+* where the camera was, by ``transforms``:
+
+  - ``pose`` (default): ``robot.pose`` (RobotPose, ``T_map_base_link``),
+    buffered and interpolated at each cloud's stamp, with the camera's mount
+    ``T_base_cam`` from the params (``camera_mount: [x, y, z, roll, pitch,
+    yaw]``, as ``sim-robot``);
+  - ``tf``: the transforms stream (``tf/*``: Transforms, static and dynamic,
+    as a localiser and the robot's description publish them) in a
+    :class:`~sarw_edge.geometry.TransformBuffer`, looked up from ``map`` to the
+    frame's own ``header.frame_id`` at its stamp;
 * hologram states (``holograms.state``, ``hologram.<id>.state`` and the
   ``coord.snapshot`` query at start), poses in ``map``;
 * models by hash: a request on ``model/<hash>`` (the coordinator's
@@ -36,7 +43,7 @@ from sarw_edge.holograms.cache import ModelCache
 from sarw_edge.node.base import Node
 from sarw_edge.nodes._hologram_table import HologramTable
 from sarw_edge.perception import PlacedHologram, SampleSpec, augment_cloud, place_holograms
-from sarw_edge.protocol.frames import Frame, HologramState, ModelBlob, PointCloud, RobotPose
+from sarw_edge.protocol.frames import Frame, HologramState, ModelBlob, PointCloud, RobotPose, Transforms
 
 P = TypeVar("P", bound="AugmentParams")
 
@@ -59,6 +66,8 @@ class AugmentParams:
     model_timeout_s: float = 2.0
     #: a model that did not come is asked for again after this (s)
     model_retry_s: float = 5.0
+    #: where the camera is: "pose" (robot.pose + camera_mount) or "tf" (the transforms stream)
+    transforms: str = "pose"
 
 
 class AugmentNode(Node[P]):
@@ -71,6 +80,8 @@ class AugmentNode(Node[P]):
                 f"camera_mount: expected 6 numbers [x, y, z, roll, pitch, yaw], got {p.camera_mount}",
                 field="camera_mount",
             )
+        if p.transforms not in ("pose", "tf"):
+            raise ConfigError(f"transforms: expected 'pose' or 'tf', got {p.transforms!r}", field="transforms")
         if p.sample_count < 0 or p.density <= 0:
             raise ConfigError("density: expected > 0 (and sample_count >= 0)", field="density")
         m = p.camera_mount
@@ -81,10 +92,16 @@ class AugmentNode(Node[P]):
         self.spec = SampleSpec(density=p.density, count=p.sample_count)
         self._asked: dict[str, float] = {}
         self.table = HologramTable(on_change=self._on_states)
-        self.subscribe(self.key("robot.pose", robot_id=p.robot_id), RobotPose, self._on_pose)
+        if p.transforms == "tf":
+            self.subscribe(self.pattern("tf"), Transforms, self._on_tf)
+        else:
+            self.subscribe(self.key("robot.pose", robot_id=p.robot_id), RobotPose, self._on_pose)
         self.table.attach(self)
 
     # ------------------------------------------------------------------ inputs
+
+    def _on_tf(self, key: str, frame: Transforms) -> None:
+        self.poses.add_frame(frame)
 
     def _on_pose(self, key: str, frame: RobotPose) -> None:
         self.poses.add("map", BASE, frame.header.stamp, matrix_from_pose_msg(frame.pose))
@@ -125,10 +142,13 @@ class AugmentNode(Node[P]):
 
     # ------------------------------------------------------------------ placing
 
-    def placed_at(self, stamp: float) -> list[PlacedHologram] | None:
-        """Holograms in the camera frame at ``stamp``; ``None`` without a robot pose."""
+    def placed_at(self, stamp: float, frame_id: str) -> list[PlacedHologram] | None:
+        """Holograms in the camera frame at ``stamp`` (``frame_id``, the sensor
+        frame's own, names the camera with ``transforms: tf``); ``None`` without
+        a robot pose."""
+        camera = frame_id if self.params.transforms == "tf" else CAMERA
         try:
-            T_map_cam = self.poses.lookup("map", CAMERA, stamp)
+            T_map_cam = self.poses.lookup("map", camera, stamp)
         except TransformError:
             self.count("dropped_no_pose")
             return None
@@ -157,7 +177,7 @@ class AugmentCloud(AugmentNode[AugmentCloudParams]):
         self.subscribe(self.key("robot.cloud", robot_id=self.params.robot_id), PointCloud, self._on_cloud)
 
     def _on_cloud(self, key: str, frame: PointCloud) -> None:
-        placed = self.placed_at(frame.header.stamp)
+        placed = self.placed_at(frame.header.stamp, frame.header.frame_id)
         if placed is None:
             return
         colors: NDArray[np.uint8] | None = frame.colors if len(frame.colors) else None

@@ -127,7 +127,7 @@ class AugmentImage(AugmentNode[AugmentImageParams]):
         if depth is not None and depth.shape != (h, w):
             self.count("depth_size_mismatch")
             depth = None
-        placed = self.placed_at(frame.header.stamp)
+        placed = self.placed_at(frame.header.stamp, frame.header.frame_id)
         if placed is None:
             return
         img = project_holograms(placed, cam, frame.pixels, depth, self.splat, bgr=frame.encoding == "bgr8")

@@ -31,6 +31,7 @@ from sarw_edge.protocol.frames import (
     PointCloud,
     Pose,
     RobotPose,
+    Transforms,
 )
 
 WS = "t"
@@ -232,3 +233,32 @@ def test_augment_image_node(world: Any) -> None:
     bad = Image(Header(stamp=0.4), "r1", "mono8", np.zeros((240, 320), np.uint8))
     probe.send(f"sarw/{WS}/robot/r1/color", bad)
     assert sum(node.rejections.counts.values()) == 1
+
+
+def test_augment_cloud_from_the_transforms_stream(world: Any) -> None:
+    """``transforms: tf``: the camera's place comes from tf frames (the robot's
+    pose as a dynamic transform, its camera mount as a static one), looked up to
+    the cloud's own frame; the holograms land where the pose mode puts them."""
+    ls, _coord, probe, _ball, _other, _states = world
+    ls.add(AugmentCloud, "aug", {"robot_id": "r1", "sample_count": 512, "transforms": "tf"})
+    probe.listen(f"sarw/{WS}/robot/r1/cloud_aug")
+    probe.flush()
+    mount = g.camera_mount(MOUNT[:3], MOUNT[3], MOUNT[4], MOUNT[5])
+    base = g.matrix_from_pose((0.5, 0.0, 0.0), (0, 0, 0, 1))  # the robot half a metre along x
+    static = Transforms(
+        Header(0.0, "r1/base_link"), [g.transform_msg_from_matrix("r1/base_link", "r1/camera", 0.0, mount)], static=True
+    )
+    probe.send(f"sarw/{WS}/tf/r1", static)
+    for t in (0.0, 0.1):
+        probe.send(
+            f"sarw/{WS}/tf/r1",
+            Transforms(Header(t, "map"), [g.transform_msg_from_matrix("map", "r1/base_link", t, base)]),
+        )
+    real = np.zeros((10, 3), dtype=np.float32)
+    probe.send(f"sarw/{WS}/robot/r1/cloud", PointCloud(Header(stamp=0.05, frame_id="r1/camera"), "r1", real))
+    (out,) = probe.got[f"sarw/{WS}/robot/r1/cloud_aug"]
+    # the ball 2 m ahead of the origin is 1.5 m ahead of the camera
+    assert np.allclose(out.points[out.labels == 1].mean(axis=0), [0, 0, 1.5], atol=0.01)
+    # a cloud in a frame the transforms do not reach is dropped and counted
+    probe.send(f"sarw/{WS}/robot/r1/cloud", PointCloud(Header(stamp=0.05, frame_id="r2/camera"), "r1", real))
+    assert len(probe.got[f"sarw/{WS}/robot/r1/cloud_aug"]) == 1
