@@ -69,6 +69,17 @@ def wait_port(port: int, timeout: float = 30.0) -> None:
     raise SystemExit(f"port {port} did not open")
 
 
+#: how node processes (and the bench's robot session) join the router: "peer"
+#: as ``sarw-edge up`` starts them by default, or "client"
+NODE_MODE = "peer"
+
+
+def member_settings(zport: int) -> ZenohSettings:
+    """The settings of a session that joins the router on ``zport`` in NODE_MODE."""
+    listen = ("tcp/127.0.0.1:0",) if NODE_MODE == "peer" else ()
+    return ZenohSettings(mode=NODE_MODE, connect=(f"tcp/127.0.0.1:{zport}",), listen=listen, multicast_scouting=False)
+
+
 def spawn_node(kind: str, node_id: str, zport: int, params: dict[str, Any]) -> subprocess.Popen[bytes]:
     cmd = [
         sys.executable,
@@ -83,11 +94,13 @@ def spawn_node(kind: str, node_id: str, zport: int, params: dict[str, Any]) -> s
         "--params",
         json.dumps(params),
         "--mode",
-        "client",
+        NODE_MODE,
         "--connect",
         f"tcp/127.0.0.1:{zport}",
         "--no-multicast-scouting",
     ]
+    if NODE_MODE == "peer":
+        cmd += ["--listen", "tcp/127.0.0.1:0"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
@@ -204,7 +217,7 @@ async def subscribers(port: int, seconds: float, pub_cmd: list[str], gw_pid: int
 
 
 async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
-    bus = open_bus(WS, ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{zport}",), multicast_scouting=False))
+    bus = open_bus(WS, member_settings(zport))
     try:
         token = keys.key(WS, "live", device_id="bench", node_id="robot1", incarnation="b1")
         bus.declare_token(token)
@@ -271,7 +284,9 @@ async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
 
 
 def line(name: str, value: float, unit: str, **extra: Any) -> None:
-    print(json.dumps({"name": name, "value": round(value, 4), "unit": unit, **extra}), flush=True)
+    print(
+        json.dumps({"name": name, "value": round(value, 4), "unit": unit, **extra, "node_mode": NODE_MODE}), flush=True
+    )
 
 
 def main() -> None:
@@ -280,7 +295,15 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=2000.0, help="messages/s per publishing client")
     ap.add_argument("--role", default="main", choices=["main", "pub"])
     ap.add_argument("--port", type=int, default=0)
+    ap.add_argument(
+        "--node-mode",
+        default="peer",
+        choices=["peer", "client"],
+        help="how the nodes join the router (peer: as `sarw-edge up` starts them)",
+    )
     args = ap.parse_args()
+    global NODE_MODE
+    NODE_MODE = args.node_mode
     if args.role == "pub":
         asyncio.run(publishers(args.port, args.rate, args.seconds))
         return
