@@ -7,6 +7,7 @@ deterministic: FIFO per endpoint, endpoints in the order they joined.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -39,12 +40,50 @@ class _Decl:
 
 @dataclass
 class MemoryNetwork:
-    """The shared medium. ``published`` counts frames sent, for tests."""
+    """The shared medium. ``published`` counts frames sent, for tests.
+
+    With a ``now`` (the lockstep driver gives its simulated clock's), query
+    timeouts run on that time: the driver fires :meth:`fire_due` timers as it
+    advances. Without one, a query waits for every answer, however late.
+    """
 
     decls: list[_Decl] = field(default_factory=list)
     endpoints: list[MemoryBus] = field(default_factory=list)
     published: int = 0
+    now: Callable[[], float] | None = None
     _ids: itertools.count[int] = field(default_factory=itertools.count)
+    _timers: list[tuple[float, int, Callable[[], None]]] = field(default_factory=list)
+    _cancelled: set[int] = field(default_factory=set)
+
+    def schedule(self, at: float, fn: Callable[[], None]) -> int:
+        """Run ``fn`` when the driver reaches ``at``; returns an id for :meth:`cancel`."""
+        tid = next(self._ids)
+        heapq.heappush(self._timers, (at, tid, fn))
+        return tid
+
+    def cancel(self, tid: int) -> None:
+        self._cancelled.add(tid)
+
+    def _drop_cancelled(self) -> None:
+        while self._timers and self._timers[0][1] in self._cancelled:
+            self._cancelled.discard(heapq.heappop(self._timers)[1])
+
+    def next_timer(self) -> float:
+        self._drop_cancelled()
+        return self._timers[0][0] if self._timers else float("inf")
+
+    def fire_due(self, now: float) -> int:
+        """Run the timers due at ``now``; returns how many ran."""
+        n = 0
+        self._drop_cancelled()
+        while self._timers and self._timers[0][0] <= now:
+            _, tid, fn = heapq.heappop(self._timers)
+            if tid in self._cancelled:
+                self._cancelled.discard(tid)
+                continue
+            fn()
+            n += 1
+        return n
 
     def endpoint(self, workspace: str, name: str) -> MemoryBus:
         bus = MemoryBus(self, workspace, name)
@@ -178,7 +217,8 @@ class MemoryBus(Bus):
     def request(self, keyexpr: str, payload: Frame | None, on_reply: ReplyHandler, timeout: float = 2.0) -> None:
         """Each queryable's handler runs when its owner's inbox is drained (as
         on a network); ``on_reply`` runs on this endpoint once all answered,
-        deferred answers included (there is no timeout on the in-memory bus)."""
+        deferred answers included, or at ``timeout`` with the answers so far
+        when the network has a clock (under the lockstep driver)."""
         self._check()
         data = encode(payload) if payload is not None else None
         targets = self._targets(keyexpr)
@@ -186,14 +226,25 @@ class MemoryBus(Bus):
             self.inbox.post(on_reply, [])
             return
         results: list[Replies | None] = [None] * len(targets)
+        replied = [False]
+        timer: list[int] = []
+
+        def reply() -> None:
+            if not replied[0]:
+                replied[0] = True
+                self.inbox.post(on_reply, [x for r in results if r is not None for x in r])
 
         def complete(i: int, replies: Replies) -> None:
-            if results[i] is not None:
+            if results[i] is not None or replied[0]:
                 return
             results[i] = replies
             if all(r is not None for r in results):
-                self.inbox.post(on_reply, [x for r in results if r is not None for x in r])
+                if timer:
+                    self.network.cancel(timer[0])
+                reply()
 
+        if self.network.now is not None:
+            timer.append(self.network.schedule(self.network.now() + timeout, reply))
         for i, d in enumerate(targets):
             d.owner.inbox.post(self._ask, d, keyexpr, data, lambda rs, i=i: complete(i, rs))
 

@@ -2,8 +2,8 @@
 bus, under a simulated clock that advances only when every node has handled
 the current instant. Deterministic for a seed.
 
-Each instant: the clock is set to the earliest due tick; the nodes due tick in
-the order they were added; then every inbox is drained, round-robin in that
+Each instant: the clock is set to the earliest due tick (or query timeout);
+the timeouts due fire; the nodes due tick in the order they were added; then every inbox is drained, round-robin in that
 order, until all are empty (messages sent during an instant are delivered in
 the same instant, as on a zero-latency network).
 """
@@ -43,7 +43,7 @@ class Lockstep:
         self.workspace = workspace
         self.seed = seed
         self.clock = SimClock(start)
-        self.network = MemoryNetwork()
+        self.network = MemoryNetwork(now=self.clock.now)
         self.slots: list[_Slot] = []
         self.health = health
         self.log = logging.getLogger("sarw_edge.lockstep")
@@ -126,7 +126,7 @@ class Lockstep:
                 raise SarwError(f"lockstep: more than {limit} messages in one instant (a message loop?)")
 
     def _due(self) -> float:
-        t = math.inf
+        t = self.network.next_timer()
         for s in self.slots:
             if s.node.tick_hz > 0:
                 t = min(t, s.next_tick)
@@ -142,6 +142,8 @@ class Lockstep:
             return self.clock.now()
         self.clock.set(max(t, self.clock.now()))
         now = self.clock.now()
+        if self.network.fire_due(now + _EPS):  # query timeouts
+            self.settle()
         for s in list(self.slots):
             if s.node.tick_hz > 0 and s.next_tick <= now + _EPS:
                 s.node.tick(now)

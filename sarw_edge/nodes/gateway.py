@@ -741,7 +741,12 @@ class Gateway(Node[GatewayParams]):
             answers = [f for _, f in replies if isinstance(f, RosServiceResponse)]
             best = next((f for f in answers if f.result), answers[0] if answers else None)
             if best is None:
-                fail(f"Service {ev.service} does not exist (no gateway answered within {timeout:g} s)")
+                if self.clock.now() >= now + timeout - 1e-6:
+                    # a provider was there but did not answer in time (the query
+                    # ran to its timeout), as a local call would time out
+                    fail("Timeout exceeded")
+                else:
+                    fail(f"Service {ev.service} does not exist (no gateway answered)")
                 return
             try:
                 values = json.loads(best.values_json)
@@ -754,7 +759,7 @@ class Gateway(Node[GatewayParams]):
     def tick(self, now: float) -> None:
         self._run(self.holds.tick(now), now)
         for call, deadline in list(self._srv_out.items()):
-            if now >= deadline:  # the bus did not time the query out (the memory bus never does)
+            if now >= deadline:  # a bus that did not time the query out
                 del self._srv_out[call]
                 self.runner.submit(lambda hub, now, call=call: hub.reply_service(call, False, "Timeout exceeded"))  # type: ignore[misc]
         if isinstance(self.runner, InlineRunner):  # no server loop ticks the hub

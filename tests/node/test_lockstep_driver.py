@@ -195,3 +195,19 @@ def test_latest_subscriptions_keep_only_the_newest_frame_per_key() -> None:
             )
     ls.settle()
     assert got == [("h1", 4.0), ("h2", 4.0)]  # one per key, the newest, in first-arrival order
+
+
+def test_a_request_times_out_in_simulated_time() -> None:
+    """A deferred answer that never comes: the request gets [] at its timeout."""
+    ls = Lockstep(workspace="t")
+    later = ls.add(Later, "later", {"rate_hz": 0.0})  # never ticks: never answers
+    asker = ls.add(Pub, "asker", {"rate_hz": 0.0})
+    got: list[tuple[float, int]] = []
+    asker.request(keys.key("t", "coord.snapshot"), None, lambda rs: got.append((ls.clock.now(), len(rs))), timeout=0.5)
+    ls.settle()
+    assert got == [] and len(later.held) == 1
+    ls.run_until(1.0)
+    assert got == [(0.5, 0)]
+    later.held[0].finish([])  # too late: nothing more arrives
+    ls.settle()
+    assert got == [(0.5, 0)]
