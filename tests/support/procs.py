@@ -96,7 +96,11 @@ def node_command(
     device: str = "dev",
     health_hz: float = 1.0,
     extra: Sequence[str] = (),
+    mode: str = "client",
 ) -> list[str]:
+    """The command line of a node joining the router on ``port`` as a client,
+    or as a peer (listening on a free loopback port) with ``mode="peer"``."""
+    listen = ["--listen", "tcp/127.0.0.1:0"] if mode == "peer" else []
     return [
         sys.executable,
         "-m",
@@ -114,10 +118,11 @@ def node_command(
         "--health-hz",
         str(health_hz),
         "--mode",
-        "client",
+        mode,
         "--connect",
         endpoint(port),
         "--no-multicast-scouting",
+        *listen,
         *extra,
     ]
 

@@ -117,12 +117,18 @@ def _naive_step(table: dict[str, dict[str, Any]], ev: Any) -> tuple[dict[str, di
     return t, "refused"
 
 
-def bench_claims(n_holo: int = 200, cycles: int = 20_000) -> None:
-    c = _table(n_holo, CoordinatorConfig(claim_window_s=0.0))
-    evs = []
+def claim_cycles(n_holo: int, cycles: int) -> list[Claim | Release]:
+    """``cycles`` rounds over ``n_holo`` holograms: a grant, a refusal, a release."""
+    evs: list[Claim | Release] = []
     for i in range(cycles):
         h = f"h{i % n_holo}"
         evs += [Claim(h, "a", AgentKind.ROBOT, tok("a")), Claim(h, "b", AgentKind.ROBOT, tok("b")), Release(h, "a")]
+    return evs
+
+
+def bench_claims(n_holo: int = 200, cycles: int = 20_000) -> None:
+    c = _table(n_holo, CoordinatorConfig(claim_window_s=0.0))
+    evs = claim_cycles(n_holo, cycles)
     t0 = time.perf_counter()
     for ev in evs:
         c.handle(ev, 1.0)
@@ -144,10 +150,7 @@ def bench_claims_journaled(n_holo: int = 200, cycles: int = 2_000) -> None:
     with tempfile.TemporaryDirectory() as d:
         store = Store(Path(d) / "ours.db")
         c = _table(n_holo, CoordinatorConfig(claim_window_s=0.0))
-        evs = []
-        for i in range(cycles):
-            h = f"h{i % n_holo}"
-            evs += [Claim(h, "a", AgentKind.ROBOT, tok("a")), Claim(h, "b", AgentKind.ROBOT, tok("b")), Release(h, "a")]
+        evs = claim_cycles(n_holo, cycles)
         t0 = time.perf_counter()
         for ev in evs:
             store.write(c.handle(ev, 1.0))

@@ -47,6 +47,7 @@ from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus  # noqa: E402
 from sarw_edge.protocol import keys  # noqa: E402
 from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose  # noqa: E402
 from sarw_edge.protocol.wire import decode_sample  # noqa: E402
+from tests.support.procs import client_settings, node_command  # noqa: E402
 
 WS = "bench"
 #: latencies of the same moves seen on zenoh directly (robot -> coordinator -> here)
@@ -74,33 +75,8 @@ def wait_port(port: int, timeout: float = 30.0) -> None:
 NODE_MODE = "peer"
 
 
-def member_settings(zport: int) -> ZenohSettings:
-    """The settings of a session that joins the router on ``zport`` in NODE_MODE."""
-    listen = ("tcp/127.0.0.1:0",) if NODE_MODE == "peer" else ()
-    return ZenohSettings(mode=NODE_MODE, connect=(f"tcp/127.0.0.1:{zport}",), listen=listen, multicast_scouting=False)
-
-
 def spawn_node(kind: str, node_id: str, zport: int, params: dict[str, Any]) -> subprocess.Popen[bytes]:
-    cmd = [
-        sys.executable,
-        "-m",
-        "sarw_edge",
-        "node",
-        kind,
-        "--id",
-        node_id,
-        "--workspace",
-        WS,
-        "--params",
-        json.dumps(params),
-        "--mode",
-        NODE_MODE,
-        "--connect",
-        f"tcp/127.0.0.1:{zport}",
-        "--no-multicast-scouting",
-    ]
-    if NODE_MODE == "peer":
-        cmd += ["--listen", "tcp/127.0.0.1:0"]
+    cmd = node_command(kind, node_id, zport, params, workspace=WS, mode=NODE_MODE)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
@@ -217,7 +193,7 @@ async def subscribers(port: int, seconds: float, pub_cmd: list[str], gw_pid: int
 
 
 async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
-    bus = open_bus(WS, member_settings(zport))
+    bus = open_bus(WS, client_settings(zport, NODE_MODE))
     try:
         token = keys.key(WS, "live", device_id="bench", node_id="robot1", incarnation="b1")
         bus.declare_token(token)
