@@ -80,7 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     n.add_argument("--id", required=True, dest="node_id")
     n.add_argument("--workspace", "-w", default="default")
     n.add_argument("--device", default="dev")
-    n.add_argument("--params", default="{}", metavar="JSON", help="the node's parameters as a JSON object")
+    n.add_argument(
+        "--params", default="{}", metavar="JSON", help="the node's parameters as a JSON object, or @FILE holding one"
+    )
     n.add_argument("--seed", type=int, default=0)
     n.add_argument("--health-hz", type=float, default=1.0, help="health frames per second")
     add_zenoh_flags(n)

@@ -17,6 +17,7 @@ import sys
 import threading
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -49,7 +50,13 @@ class NodeSpecArgs:
 
 
 def load_params(cls: type[Node[Any]], params: Any, where: str) -> Any:
-    """Parse ``params`` (a mapping, JSON text or ``None``) strictly into ``cls.Params``."""
+    """Parse ``params`` (a mapping, JSON text, ``@FILE`` naming a file of JSON
+    text, or ``None``) strictly into ``cls.Params``."""
+    if isinstance(params, str) and params.startswith("@"):
+        try:
+            params = Path(params[1:]).read_text()
+        except OSError as err:
+            raise ConfigError(f"{where}: cannot read {params[1:]!r}: {err.strerror}", field=where) from None
     if isinstance(params, str):
         try:
             params = json.loads(params) if params.strip() else {}

@@ -28,9 +28,11 @@ import contextlib
 import json
 import logging
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -41,6 +43,8 @@ from sarw_edge.errors import BusError
 from sarw_edge.runtime.device import DeviceFile, NodeSpec
 
 STABLE_S = 10.0
+#: a node's parameters longer than this (as JSON) go in a file, ``--params @FILE``
+PARAMS_INLINE_MAX = 64 * 1024
 ENV_SUPERVISOR = "SARW_SUPERVISOR_PID"
 
 log = logging.getLogger("sarw_edge.up")
@@ -103,6 +107,7 @@ class Supervisor:
         self._stop = threading.Event()
         self._stop_reason = ""
         self._out_lock = threading.Lock()
+        self._params_dir: str | None = None
 
     # ------------------------------------------------------------------ processes
 
@@ -124,7 +129,7 @@ class Supervisor:
             "--device",
             self.device.device,
             "--params",
-            json.dumps(spec.params),
+            self._params_arg(spec),
             "--health-hz",
             repr(spec.health_hz),
             "--seed",
@@ -140,6 +145,20 @@ class Supervisor:
         if self.verbose > 1:
             cmd.insert(3, "-vv")
         return cmd
+
+    def _params_arg(self, spec: NodeSpec) -> str:
+        """The ``--params`` argument: the JSON itself, or ``@FILE`` when it is
+        too long for a command line (Linux takes at most 128 KiB per argument:
+        a coordinator preloading a thousand holograms has more)."""
+        text = json.dumps(spec.params)
+        if len(text) <= PARAMS_INLINE_MAX:
+            return text
+        if self._params_dir is None:
+            self._params_dir = tempfile.mkdtemp(prefix="sarw-up-params-")
+        path = os.path.join(self._params_dir, f"{spec.id}.json")
+        with open(path, "w") as fh:
+            fh.write(text)
+        return "@" + path
 
     def _start(self, child: _Child) -> None:
         env = {**os.environ, **child.spec.env, ENV_SUPERVISOR: str(os.getpid()), "PYTHONUNBUFFERED": "1"}
@@ -254,6 +273,8 @@ class Supervisor:
             bus.close()
             for s, h in old.items():
                 signal.signal(s, h)
+            if self._params_dir is not None:
+                shutil.rmtree(self._params_dir, ignore_errors=True)
         log.info("device %s stopped", self.device.device)
         return code
 
