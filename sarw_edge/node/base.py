@@ -31,6 +31,7 @@ Its file is its registration: a node kind ``foo-bar`` is the module
 from __future__ import annotations
 
 import logging
+import math
 import os
 import uuid
 from collections.abc import Callable
@@ -91,6 +92,9 @@ class Node(Generic[P]):
         self.rng = np.random.default_rng(ctx.seed)
         #: ticks per second; 0 means no tick
         self.tick_hz: float = 0.0
+        #: an extra tick at this time, before the next regular one (a node that
+        #: holds work until a moment sets it; the driver clears it once run)
+        self.tick_at: float = math.inf
         self.rejections = Rejections(self.log)
         self.counters: dict[str, float] = {}
         self._seq: dict[str, int] = {}
@@ -268,7 +272,7 @@ class Node(Generic[P]):
         """Subscribe, declare queryables, set ``tick_hz``."""
 
     def tick(self, now: float) -> None:
-        """Called at ``tick_hz``."""
+        """Called at ``tick_hz``, and once at ``tick_at`` when a node sets it."""
 
     def stop(self) -> None:
         """Called once before the node's declarations go."""

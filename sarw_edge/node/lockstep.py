@@ -141,6 +141,7 @@ class Lockstep:
         for s in self.slots:
             if s.node.tick_hz > 0:
                 t = min(t, s.next_tick)
+            t = min(t, s.node.tick_at)
             if self.health:
                 t = min(t, s.next_health)
         return t
@@ -158,11 +159,15 @@ class Lockstep:
         for s in list(self.slots):
             t0 = time.thread_time() if self.cpu is not None else 0.0
             if s.node.tick_hz > 0 and s.next_tick <= now + _EPS:
+                s.node.tick_at = math.inf
                 s.node.tick(now)
                 period = 1.0 / s.node.tick_hz
                 s.next_tick += period
                 if s.next_tick <= now + _EPS:  # a node that changed its rate
                     s.next_tick = now + period
+            elif s.node.tick_at <= now + _EPS:  # an extra tick the node asked for
+                s.node.tick_at = math.inf
+                s.node.tick(now)
             if self.health and s.next_health <= now + _EPS:
                 s.node.publish_health()
                 s.next_health = now + 1.0 / s.node.ctx.health_hz

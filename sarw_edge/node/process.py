@@ -6,6 +6,7 @@ Zenoh bus and calls it in each node process.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Any
@@ -34,16 +35,21 @@ def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inl
             now = clock.now()
             if node.tick_hz > 0 and now >= next_tick:
                 with inbox.hold():
+                    node.tick_at = math.inf
                     node.tick(now)
                 period = 1.0 / node.tick_hz
                 next_tick += period
                 if next_tick < now:
                     next_tick = now + period
+            elif now >= node.tick_at:  # an extra tick the node asked for
+                with inbox.hold():
+                    node.tick_at = math.inf
+                    node.tick(now)
             if now >= next_health:
                 with inbox.hold():
                     node.publish_health()
                 next_health = now + health_period
-            deadline = min(next_tick if node.tick_hz > 0 else now + max_wait, next_health, now + max_wait)
+            deadline = min(next_tick if node.tick_hz > 0 else now + max_wait, next_health, now + max_wait, node.tick_at)
             wait = max(0.0, deadline - clock.now())
             inbox.drain(timeout=wait if wait > 0 else 0.0)
     finally:
