@@ -472,8 +472,15 @@ CPU is in percent of one core; "deployment" counts the coordinator, the VPT work
 the robot agents, the rest simulates the devices (humans, robot bases, headset apps) or is the harness.
 A move's latency runs from its sender's stamp until the watched subscriber had the new position: the
 probe (a Zenoh subscriber of the batched states, as the VPT workers and robot agents are) and every
-headset app (through its gateway); "every subscriber" is the latest of them. The exponent is the
-slope of the log-log fit over the sweep's points."""
+headset app (through its gateway); "every subscriber" is the latest of them. The harness itself
+carries one hologram above the table at 10 Hz in every configuration (a steady stream of moves to
+time, as a human carrying one makes) and claims and releases another twice a second (the claim
+latency, which includes the coordinator's 20 ms claim window). The exponent is the slope of the
+log-log fit over the sweep's points.
+
+Left out of every configuration: the alignment node (the headsets' worlds are `map`, the gateways
+publish each head in `map`), the robots' cameras and the augmentation nodes, and the VPT region maps
+(objects only, at 10 Hz): their costs grow with camera frames and sightings, not with H, R or N."""
 
 OUTRO = """\
 ## How to read the limits
