@@ -170,6 +170,12 @@ class Inbox:
     def empty(self) -> bool:
         return not self._q
 
+    def wake(self) -> None:
+        """Wake the node's thread waiting in :meth:`drain` (its driver looks at
+        the time again: a node asked for an earlier tick)."""
+        with self._cond:
+            self._cond.notify()
+
     @contextlib.contextmanager
     def hold(self) -> Iterator[None]:
         """Keep delivering threads from running handlers (around a tick)."""

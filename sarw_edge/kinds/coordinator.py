@@ -318,7 +318,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         now = self.clock.now()
         if not force and now - self._last_flush < self._batch_s - 1e-9:
             # held: out when the batch's time is up, not at the next regular tick
-            self.tick_at = min(self.tick_at, self._last_flush + self._batch_s)
+            self.tick_soon(self._last_flush + self._batch_s)
             return
         self._last_flush = now
         pending, self._pending_states = self._pending_states, {}

@@ -92,8 +92,8 @@ class Node(Generic[P]):
         self.rng = np.random.default_rng(ctx.seed)
         #: ticks per second; 0 means no tick
         self.tick_hz: float = 0.0
-        #: an extra tick at this time, before the next regular one (a node that
-        #: holds work until a moment sets it; the driver clears it once run)
+        #: an extra tick at this time, before the next regular one (set it with
+        #: :meth:`tick_soon`; the driver clears it once run)
         self.tick_at: float = math.inf
         self.rejections = Rejections(self.log)
         self.counters: dict[str, float] = {}
@@ -170,6 +170,13 @@ class Node(Generic[P]):
         if handle in self._handles:
             self._handles.remove(handle)
         handle.undeclare()
+
+    def tick_soon(self, t: float) -> None:
+        """Tick at ``t`` too, before the next regular tick (a node that holds
+        work until a moment): the driver's wait is cut short to keep it."""
+        if t < self.tick_at:
+            self.tick_at = t
+            self.bus.inbox.wake()
 
     def count(self, name: str, n: float = 1.0) -> None:
         self.counters[name] = self.counters.get(name, 0.0) + n

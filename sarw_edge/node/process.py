@@ -36,7 +36,7 @@ def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inl
             if node.tick_hz > 0 and now >= next_tick:
                 with inbox.hold():
                     node.tick_at = math.inf
-                    node.tick(now)
+                    node.tick(clock.now())  # the time it runs (a handler may have held it)
                 period = 1.0 / node.tick_hz
                 next_tick += period
                 if next_tick < now:
@@ -44,7 +44,7 @@ def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inl
             elif now >= node.tick_at:  # an extra tick the node asked for
                 with inbox.hold():
                     node.tick_at = math.inf
-                    node.tick(now)
+                    node.tick(clock.now())
             if now >= next_health:
                 with inbox.hold():
                     node.publish_health()

@@ -65,25 +65,29 @@ def first_miss(runs: Sequence[dict[str, Any]], budget: str) -> dict[str, Any] | 
 
 
 def limit_of(live: dict[str, Any], cost: dict[str, Any] | None = None, cores: int | None = None) -> str:
-    """What limits a run: a node process bound by one core (its GIL), the
-    machine's cores, or neither (queueing and the network). ``cost`` is the
-    same configuration under lockstep (the CPU it demands when nothing waits)."""
+    """What limits a live run: a node process bound by one core (its GIL),
+    the machine's cores (what the run's processes used, ``/proc``), or
+    neither (queueing and the network). ``cost`` is the same configuration
+    under lockstep: the CPU it demands when nothing waits."""
     cores = cores or os.cpu_count() or 1
     per_node = live.get("cpu_pct_by_node") or {}
     hot = max(per_node.items(), key=lambda kv: kv[1], default=None)
-    demand = figure(cost, "deployment_cpu_pct") if cost else None
-    total = (demand or 0.0) + (figure(cost, "simulation_cpu_pct") or 0.0) if cost else None
+    used = (figure(live, "deployment_cpu_pct") or 0.0) + (figure(live, "simulation_cpu_pct") or 0.0)
     parts = []
     if hot is not None and hot[1] >= CORE_BOUND_PCT:
         parts.append(f"one core: {hot[0]} at {hot[1]:.0f}% (a Python process runs on one core, its GIL)")
-    if total is not None and total >= 100.0 * cores * 0.9:
+    if used >= 100.0 * cores * 0.9:
+        demand = figure(cost, "deployment_cpu_pct") if cost else None
         parts.append(
-            f"the machine's {cores} cores: the run demands {total:.0f}% of a core "
-            f"({demand:.0f}% for the deployment's nodes, the rest simulating devices)"
+            f"the machine's {cores} cores: the run's processes used {used:.0f}% of a core "
+            f"({figure(live, 'deployment_cpu_pct') or 0:.0f}% the deployment's nodes, the rest simulating the "
+            "devices and the harness)" + (f"; lockstep, the deployment alone demands {demand:.0f}%" if demand else "")
+        )
+    if not parts:
+        parts.append(
+            f"no core is full (the run used {used:.0f}% of {100 * cores}%): queueing in the processes and the network"
         )
     load = live.get("load")
-    if not parts:
-        parts.append("no core is full: queueing in the processes' inboxes and the network")
     if load:
         parts.append(f"machine load {load:.1f} at the start (others' work shares the cores)")
     return "; ".join(parts)

@@ -141,8 +141,10 @@ def figures(c: Capture) -> dict[str, Any]:
     f["move_p50_ms"] = _r(pct(every, 50))
     f["move_p99_ms"] = _r(pct(every, 99))
     zen = each.get("probe", [])
+    f["move_zenoh_p50_ms"] = _r(pct(zen, 50))
     f["move_zenoh_p99_ms"] = _r(pct(zen, 99))
     heads = [x for name, v in each.items() if name != "probe" for x in v]
+    f["move_headset_p50_ms"] = _r(pct(heads, 50))
     f["move_headset_p99_ms"] = _r(pct(heads, 99))
     f["moves_missed"] = missed
     f["moves_out_of_order"] = ooo

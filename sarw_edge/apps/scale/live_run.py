@@ -64,7 +64,10 @@ def rss_mb(pid: int) -> float | None:
 def _open_bus(workspace: str, port: int, timeout: float) -> object:
     from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
 
-    settings = ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{port}",), listen=(), multicast_scouting=False)
+    # a peer, as the device's nodes are: no router hop more than theirs
+    settings = ZenohSettings(
+        mode="peer", connect=(f"tcp/127.0.0.1:{port}",), listen=("tcp/127.0.0.1:0",), multicast_scouting=False
+    )
     deadline = time.monotonic() + timeout
     while True:
         try:
@@ -106,6 +109,12 @@ def run_live(cfg: ScaleConfig, workdir: Path, start_timeout_s: float = 300.0) ->
         stderr=subprocess.STDOUT,
         start_new_session=True,
     )
+    # the probe's zenoh callbacks and the headset apps' loop share this
+    # process's GIL: with Python's 5 ms switch interval one waits up to 5 ms for
+    # the other, and every move timed here would carry it (the gateway sets the
+    # same for the same reason)
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
     stop = threading.Event()
     bus = None
     farm: HeadsetFarm | None = None
@@ -200,3 +209,4 @@ def run_live(cfg: ScaleConfig, workdir: Path, start_timeout_s: float = 300.0) ->
                 os.killpg(up.pid, signal.SIGKILL)
                 up.wait(10)
         log.close()
+        sys.setswitchinterval(switch)

@@ -29,8 +29,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sarw_edge.apps.scale.headset import HeadTrack, PosKey, pos_key
+from sarw_edge.bus.base import Handle
+from sarw_edge.errors import KeyExprError, ProtocolError
 from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
 from sarw_edge.node.base import Node
+from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     AgentKind,
     Frame,
@@ -42,8 +45,8 @@ from sarw_edge.protocol.frames import (
     OwnershipGrant,
     OwnershipRelease,
     Pose,
-    VptObjects,
 )
+from sarw_edge.protocol.sample import decode_sample
 
 
 @dataclass(frozen=True)
@@ -73,7 +76,6 @@ class ScaleProbe(Node[ProbeParams]):
     def start(self) -> None:
         p = self.params
         self.vpt: dict[str, list[float]] = {}
-        self.vpt_objects: dict[str, int] = {}
         self.seen: dict[str, Seen] = {}
         self.out_of_order = 0
         self.moves: dict[tuple[str, PosKey], tuple[float, str]] = {}
@@ -83,7 +85,8 @@ class ScaleProbe(Node[ProbeParams]):
         self.claim_ms: list[float] = []
         self.claims_refused = 0
         self.present: dict[str, NodePresence] = {}
-        self.health: dict[str, NodeHealth] = {}
+        self._health: dict[str, bytes] = {}  # key -> the newest health frame, undecoded
+        self._raw: list[Handle] = []
         self.heads: dict[str, HeadTrack] = {}
         #: from when on it records (the live harness sets it once every node runs)
         self.measure_from = p.measure_from
@@ -93,12 +96,15 @@ class ScaleProbe(Node[ProbeParams]):
         self._retry: dict[str, float] = {}  # hologram -> when to claim it again
         self.refusals: list[tuple[str, str, str]] = []
         self._next_move = 0.0
-        self.subscribe(self.pattern("human.vpt.objects"), VptObjects, self.on_vpt)
+        # undecoded: the probe only counts them, and decoding every human's
+        # hundred rows ten times a second would take its process's GIL from
+        # the moves it times
+        self._raw.append(self.bus.subscribe_raw(self.pattern("human.vpt.objects"), self.on_vpt))
         self.subscribe(self.pattern("holograms.state"), HologramStates, self.on_states)
         self.subscribe(self.pattern("hologram.move"), HologramMove, self.on_move)
         self.subscribe(self.pattern("coord.ownership"), None, self.on_ownership)
         self.subscribe(self.pattern("presence"), NodePresence, self.on_presence)
-        self.subscribe(self.pattern("health"), NodeHealth, self.on_health)
+        self._raw.append(self.bus.subscribe_raw(self.pattern("health"), self.on_health))
         self.subscribe(self.pattern("sim.human"), HeadPose, self.on_truth)
         self.claims = ClaimLink(self, AgentKind.ROBOT, on_change=self.on_claim, timeout_s=10.0)
         self.tick_hz = p.tick_hz
@@ -109,10 +115,13 @@ class ScaleProbe(Node[ProbeParams]):
 
     # ------------------------------------------------------------------ inputs
 
-    def on_vpt(self, key: str, frame: VptObjects) -> None:
+    def on_vpt(self, key: str, data: bytes, encoding: str | None) -> None:
         if self.measuring:
-            self.vpt.setdefault(frame.human_id, []).append(self.clock.now())
-        self.vpt_objects[frame.human_id] = len(frame.objects)
+            try:
+                human = keys.parse(key).ids.get("human_id", "")
+            except KeyExprError:
+                return
+            self.vpt.setdefault(human, []).append(self.clock.now())
 
     def on_states(self, key: str, frame: HologramStates) -> None:
         now = self.clock.now()
@@ -145,8 +154,24 @@ class ScaleProbe(Node[ProbeParams]):
     def on_presence(self, key: str, frame: NodePresence) -> None:
         self.present[frame.node_id] = frame
 
-    def on_health(self, key: str, frame: NodeHealth) -> None:
-        self.health[frame.node_id] = frame
+    def on_health(self, key: str, data: bytes, encoding: str | None) -> None:
+        self._health[key] = data
+
+    @property
+    def health(self) -> dict[str, NodeHealth]:
+        """The newest health frame of every node, by node id (decoded when asked)."""
+        out: dict[str, NodeHealth] = {}
+        for key, data in self._health.items():
+            try:
+                h = decode_sample(key, data, NodeHealth)
+            except ProtocolError:
+                continue
+            out[h.node_id] = h
+        return out
+
+    def stop(self) -> None:
+        for h in self._raw:
+            h.undeclare()
 
     def on_truth(self, key: str, frame: HeadPose) -> None:
         self.heads.setdefault(frame.human_id, HeadTrack()).update(frame.header.stamp, frame.pose)

@@ -299,9 +299,13 @@ def _budget_lines(results: Sequence[dict[str, Any]], sw: Sweep) -> list[str]:
     dep = [figure(r, "deployment_cpu_pct") for r in runs]
     for what, ys in (("that everything on this machine", total), ("that the deployment's nodes alone", dep)):
         x = demand_crossing(xs, ys, 100.0 * cores)
-        if x is not None:
+        if x is not None and xs and x <= 10 * max(xs):
             out.append(
                 f"* the CPU {what} demand reaches {cores} cores at {sw.var} = {x:.3g} (the lockstep curve, extrapolated)"
+            )
+        elif xs:
+            out.append(
+                f"* the CPU {what} demand stays under {cores} cores up to ten times this sweep ({sw.var} = {10 * max(xs):g})"
             )
     return out
 
@@ -367,7 +371,8 @@ def _eight(results: Sequence[dict[str, Any]]) -> list[str]:
             parts.append(
                 f"live, the least served human gets {_fmt(lv.get('vpt_hz_min'))} VPT updates/s "
                 f"(budget {VPT_MIN_HZ:g}), a move reaches every subscriber in {_fmt(lv.get('move_p99_ms'))} ms at p99 "
-                f"(budget {MOVE_P99_MAX_MS}), a claim takes {_fmt(lv.get('claim_p99_ms'))} ms at p99;"
+                f"(budget {MOVE_P99_MAX_MS})"
+                + (f", a claim takes {_fmt(lv['claim_p99_ms'])} ms at p99;" if lv.get("claim_p99_ms") else ";")
             )
         if lk:
             kinds = lk.get("cpu_pct_by_kind", {})
