@@ -76,6 +76,15 @@ class Handle(Protocol):
     def undeclare(self) -> None: ...
 
 
+Thunk = Callable[..., None]
+#: runs one thunk, ``guard(fn, args)``: what it lets escape stops the node
+Guard = Callable[[Thunk, tuple[Any, ...]], None]
+
+
+def _call(fn: Thunk, args: tuple[Any, ...]) -> None:
+    fn(*args)
+
+
 class Inbox:
     """The thunks waiting for a node's thread of control, in arrival order.
 
@@ -85,25 +94,35 @@ class Inbox:
     ticks hold it too, :meth:`hold`), and thunks leave the queue only under
     it, so they run in the order they came.
 
+    Every thunk runs through :attr:`guard`, wherever it runs: a node sets its
+    own (:meth:`~sarw_edge.node.base.Node.guard_thunk`, the node kit's one
+    guard), so a handler's error is counted and logged the same on either
+    path, and only what the guard lets escape (a
+    :class:`~sarw_edge.errors.FatalError`, or a bug re-raised under a strict
+    driver) ends the node.
+
     With ``inline`` on (the process driver turns it on), a thread delivering
     while the node is idle -- nothing queued, the run lock free -- runs the
     handler itself, at once, and everything queued meanwhile after it,
     instead of waking the node's thread: a sample costs no hand-off between
     threads, which was most of a frame's latency over raw Zenoh (measured
-    in ``tools/bench/codec.py``). A busy node's samples queue as before. An
-    exception other than the one a handler was written to raise (the guard
-    of :class:`~sarw_edge.node.base.Node` counts those) is handed to the
-    node's thread, which raises it from :meth:`drain` as if it had run the
-    handler itself (a fail-stop node still stops).
+    in ``tools/bench/codec.py``). A busy node's samples queue as before. What
+    escapes the guard there never reaches the transport's thread: it is
+    handed to the node's thread, which raises it from :meth:`drain` before
+    anything else runs, as if it had run the handler itself; until then no
+    thunk runs inline (a stopping node handles nothing more).
     """
 
     def __init__(self) -> None:
-        self._q: deque[tuple[Callable[..., None], tuple[Any, ...]]] = deque()
+        self._q: deque[tuple[Thunk, tuple[Any, ...]]] = deque()
         self._cond = threading.Condition(threading.Lock())
         self._run = threading.Lock()
         #: someone holds the run lock and will look at the queue again before
         #: letting go of it: a post need not wake the node's thread
         self._running = False
+        #: what escaped the guard on a delivering thread, for the node's thread
+        self._fault: BaseException | None = None
+        self.guard: Guard = _call
         self.inline = False
         #: at most this many queued thunks run after an inline one; the rest
         #: (a burst) is the node thread's, so a transport thread is never held
@@ -113,21 +132,24 @@ class Inbox:
         self.inline_runs = 0
         self.inline_max_s = 0.0
 
-    def post(self, fn: Callable[..., None], *args: Any) -> None:
+    def post(self, fn: Thunk, *args: Any) -> None:
         """Queue ``fn(*args)`` for the node's thread."""
         with self._cond:
             self._q.append((fn, args))
             if not self._running:
                 self._cond.notify()
 
-    def deliver(self, fn: Callable[..., None], *args: Any) -> None:
+    def deliver(self, fn: Thunk, *args: Any) -> None:
         """Run ``fn(*args)`` here and now when ``inline`` and the node is idle,
         else queue it (transports call this from their own threads)."""
-        if not self.inline or not self._run.acquire(blocking=False):
+        if not self.inline or self._fault is not None or not self._run.acquire(blocking=False):
             self.post(fn, *args)
             return
         try:
             with self._cond:
+                if self._fault is not None:  # handed over since the check above
+                    self._q.append((fn, args))
+                    return
                 self._running = True  # what fn posts runs here, after it
                 waiting = bool(self._q)
                 if waiting:  # what came first goes first
@@ -135,7 +157,7 @@ class Inbox:
             t0 = time.perf_counter()
             n = 0
             if not waiting:
-                fn(*args)
+                self.guard(fn, args)
                 n = 1
             n += self._run_queued(self.inline_limit)
             self.inline_runs += n
@@ -143,7 +165,8 @@ class Inbox:
         except BaseException as err:  # handed to the node's thread, raised there
             with self._cond:
                 self._running = False
-            self.post(_raise, err)
+                self._fault = err
+                self._cond.notify()
         finally:
             self._run.release()
 
@@ -153,14 +176,14 @@ class Inbox:
         n = 0
         while True:
             with self._cond:
-                if not self._q or n >= limit:
+                if not self._q or n >= limit or self._fault is not None:
                     self._running = False
                     if self._q:
                         self._cond.notify()
                     return n
                 fn, args = self._q.popleft()
             try:
-                fn(*args)
+                self.guard(fn, args)
             except BaseException:
                 with self._cond:
                     self._running = False
@@ -168,7 +191,7 @@ class Inbox:
             n += 1
 
     def empty(self) -> bool:
-        return not self._q
+        return not self._q and self._fault is None
 
     def wake(self) -> None:
         """Wake the node's thread waiting in :meth:`drain` (its driver looks at
@@ -184,21 +207,22 @@ class Inbox:
 
     def drain(self, timeout: float = 0.0, limit: int = 100_000) -> int:
         """Run pending thunks; wait up to ``timeout`` seconds for the first one.
-        Returns how many ran."""
+        Returns how many ran. Raises what escaped the guard, here or on a
+        delivering thread."""
         if timeout > 0:
             with self._cond:
-                if not self._q:
+                if not self._q and self._fault is None:
                     self._cond.wait(timeout)
-        if not self._q:
+        if self.empty():
             return 0
         with self._run:
             with self._cond:
-                self._running = True
+                err, self._fault = self._fault, None
+                if err is None:
+                    self._running = True
+            if err is not None:
+                raise err
             return self._run_queued(limit)
-
-
-def _raise(err: BaseException) -> None:
-    raise err
 
 
 class Bus(ABC):

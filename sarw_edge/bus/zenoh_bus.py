@@ -55,6 +55,8 @@ from sarw_edge.protocol.frames import Frame
 from sarw_edge.protocol.sample import decode_sample
 
 MODES = ("peer", "client", "router")
+LOOPBACK_PEER = "tcp/127.0.0.1:0"
+LOOPBACK_ROUTER = "tcp/127.0.0.1:7447"
 
 
 _RUST_AT = re.compile(r"\s+at\s+\S+\.rs:\d+\.?\s*$")
@@ -128,8 +130,14 @@ class ZenohSettings:
             mode = self.mode if self.mode is not None else ("peer" if defaults else None)
             if mode is not None:
                 conf.insert_json5("mode", json.dumps(mode))
-            if self.listen is not None:
-                conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+            listen = self.listen
+            if listen is None and defaults and mode in ("peer", "router"):
+                # zenoh's own default listens on every interface (tcp/[::]:0 for a
+                # peer), which would let other hosts past a router's TLS and access
+                # rules: sarw-edge sessions listen on loopback unless told otherwise
+                listen = (LOOPBACK_PEER if mode == "peer" else LOOPBACK_ROUTER,)
+            if listen is not None:
+                conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
             if self.connect is not None:
                 conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
             mc = self.multicast_scouting if self.multicast_scouting is not None else (False if defaults else None)
@@ -140,6 +148,10 @@ class ZenohSettings:
             if self.lease_ms is not None and defaults:
                 conf.insert_json5("transport/link/tx/lease", json.dumps(self.lease_ms))
                 conf.insert_json5("transport/link/tx/keep_alive", json.dumps(4))
+                # a router that lost its link (a partition) tries again every
+                # second, not every 4 s: the robot rejoins that much sooner
+                retry = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 2}
+                conf.insert_json5("connect/retry", json.dumps(retry))
             for c in self.cfg:
                 k, _, v = c.partition(":")
                 try:

@@ -39,6 +39,7 @@ from typing import Any
 
 from sarw_edge.errors import ConfigError
 from sarw_edge.node.base import Node
+from sarw_edge.node.uses import Uses
 from sarw_edge.ros2 import require_ros2
 from sarw_edge.ros2.params import Ros2BridgeParams
 
@@ -46,6 +47,29 @@ from sarw_edge.ros2.params import Ros2BridgeParams
 class Ros2Bridge(Node[Ros2BridgeParams]):
     KIND = "ros2-bridge"
     Params = Ros2BridgeParams
+    USES = Uses(
+        publishes=(
+            "robot.color(robot_id)",
+            "robot.depth(robot_id)",
+            "robot.camera_info(robot_id)",
+            "robot.cloud(robot_id)",
+            "robot.pose(robot_id)",
+            "tf(source_id={robot_id})",
+            "robot.map(robot_id)",
+            "robot.goal_status(robot_id)",
+        ),
+        subscribes=(
+            "robot.cmd(robot_id)",
+            "robot.cloud_aug(robot_id)",
+            "robot.color_aug(robot_id)",
+            "human.head_map",
+            "holograms.state",
+            "hologram.state",
+            "human.vpt.regions",
+            "human.vpt.objects",
+        ),
+        queries=("coord.snapshot", "model"),
+    )
 
     def start(self) -> None:
         if self.ctx.simulated:

@@ -41,9 +41,18 @@ class Lockstep:
     ``seed * 1000 + i``)."""
 
     def __init__(
-        self, workspace: str = "sim", seed: int = 0, start: float = 0.0, health: bool = True, meter: bool = False
+        self,
+        workspace: str = "sim",
+        seed: int = 0,
+        start: float = 0.0,
+        health: bool = True,
+        strict: bool = True,
+        meter: bool = False,
     ) -> None:
         self.workspace = workspace
+        #: a node's bug (not a rejection) is re-raised once counted, so a test
+        #: or a study sees it; ``strict=False`` lets the nodes go on, as a process does
+        self.strict = strict
         self.seed = seed
         self.clock = SimClock(start)
         self.network = MemoryNetwork(now=self.clock.now)
@@ -78,6 +87,7 @@ class Lockstep:
             seed=self.seed * 1000 + self._counter,
             log=logging.getLogger(f"sarw_edge.{device_id}.{node_id}"),
             simulated=True,
+            raise_errors=self.strict,
         )
         if incarnation is not None:
             ctx.incarnation = incarnation
@@ -123,12 +133,14 @@ class Lockstep:
         total = 0
         while True:
             ran = 0
+            nodes = {id(s.bus): s.node for s in self.slots}
             for bus in list(self.network.endpoints):
-                if self.cpu is None:
-                    ran += bus.inbox.drain(limit=10_000)
-                elif not bus.inbox.empty():
-                    t0 = time.thread_time()
-                    ran += bus.inbox.drain(limit=10_000)
+                if bus.inbox.empty():
+                    continue
+                node = nodes.get(id(bus))
+                t0 = time.thread_time() if self.cpu is not None else 0.0
+                ran += node.serve_inbox(limit=10_000) if node is not None else bus.inbox.drain(limit=10_000)
+                if self.cpu is not None:
                     self.cpu[bus.name] = self.cpu.get(bus.name, 0.0) + time.thread_time() - t0
             total += ran
             if ran == 0:
@@ -160,16 +172,16 @@ class Lockstep:
             t0 = time.thread_time() if self.cpu is not None else 0.0
             if s.node.tick_hz > 0 and s.next_tick <= now + _EPS:
                 s.node.tick_at = math.inf
-                s.node.tick(now)
+                s.node.step(now)
                 period = 1.0 / s.node.tick_hz
                 s.next_tick += period
                 if s.next_tick <= now + _EPS:  # a node that changed its rate
                     s.next_tick = now + period
             elif s.node.tick_at <= now + _EPS:  # an extra tick the node asked for
                 s.node.tick_at = math.inf
-                s.node.tick(now)
+                s.node.step(now)
             if self.health and s.next_health <= now + _EPS:
-                s.node.publish_health()
+                s.node.report_health()
                 s.next_health = now + 1.0 / s.node.ctx.health_hz
             if self.cpu is not None:
                 self.cpu[s.bus.name] = self.cpu.get(s.bus.name, 0.0) + time.thread_time() - t0

@@ -17,8 +17,10 @@ from sarw_edge.node.base import Node
 def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inline: bool = True) -> None:
     """Open ``node``, then serve its inbox and ticks until ``stop`` is set;
     always close it. Ticks keep their phase: a slow tick is not followed by a
-    burst of catch-up ticks. With ``inline``, a sample that finds the node
-    idle is handled on the transport's thread at once (see
+    burst of catch-up ticks. Ticks, health and the inbox run under the node's
+    guard (:meth:`Node.guarded`): only a :class:`~sarw_edge.errors.FatalError`
+    ends the loop. With ``inline``, a sample that finds the node idle is
+    handled on the transport's thread at once (see
     :class:`~sarw_edge.bus.base.Inbox`); ticks, health frames, ``open`` and
     ``close`` hold the inbox's run lock, so no handler runs beside them."""
     clock = node.clock
@@ -36,7 +38,7 @@ def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inl
             if node.tick_hz > 0 and now >= next_tick:
                 with inbox.hold():
                     node.tick_at = math.inf
-                    node.tick(clock.now())  # the time it runs (a handler may have held it)
+                    node.step(clock.now())  # the time it runs (a handler may have held it)
                 period = 1.0 / node.tick_hz
                 next_tick += period
                 if next_tick < now:
@@ -44,14 +46,14 @@ def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inl
             elif now >= node.tick_at:  # an extra tick the node asked for
                 with inbox.hold():
                     node.tick_at = math.inf
-                    node.tick(clock.now())
+                    node.step(clock.now())
             if now >= next_health:
                 with inbox.hold():
-                    node.publish_health()
+                    node.report_health()
                 next_health = now + health_period
             deadline = min(next_tick if node.tick_hz > 0 else now + max_wait, next_health, now + max_wait, node.tick_at)
             wait = max(0.0, deadline - clock.now())
-            inbox.drain(timeout=wait if wait > 0 else 0.0)
+            node.serve_inbox(timeout=wait if wait > 0 else 0.0)
     finally:
         inbox.inline = False
         with inbox.hold():

@@ -24,7 +24,8 @@ def test_a_held_change_goes_out_after_batch_ms() -> None:
         bus.declare_token(token)
         ls.run_until(0.05)
         bus.query(
-            keys.key(WS, "coord.claim", hologram_id="h1"), OwnershipClaim(Header(), "h1", "r1", AgentKind.ROBOT, token)
+            keys.key(WS, "coord.claim", hologram_id="h1", agent_id="r1"),
+            OwnershipClaim(Header(), "h1", "r1", AgentKind.ROBOT, token),
         )
         seen: list[tuple[float, float]] = []  # (when, x)
 
@@ -34,7 +35,7 @@ def test_a_held_change_goes_out_after_batch_ms() -> None:
         bus.subscribe(keys.key(WS, "holograms.state"), on_states, HologramStates)
         ls.run_until(0.2)
         seen.clear()
-        move = keys.key(WS, "hologram.move", hologram_id="h1")
+        move = keys.key(WS, "hologram.move", hologram_id="h1", agent_id="r1")
         t0 = ls.clock.now()
         bus.publish(move, HologramMove(Header(stamp=t0), "h1", "r1", Pose((1.0, 0.0, 0.0))))
         ls.settle()

@@ -32,7 +32,8 @@ def _world(full_table: bool) -> tuple[Lockstep, Gateway, Any, Any]:
     bus.declare_token(token)
     ls.run_until(0.1)
     replies = bus.query(
-        keys.key(WS, "coord.claim", hologram_id="h3"), OwnershipClaim(Header(), "h3", "robot1", AgentKind.ROBOT, token)
+        keys.key(WS, "coord.claim", hologram_id="h3", agent_id="robot1"),
+        OwnershipClaim(Header(), "h3", "robot1", AgentKind.ROBOT, token),
     )
     assert any(isinstance(f, OwnershipGrant) for _, f in replies)
     ls.run_until(0.2)
@@ -56,7 +57,7 @@ def test_a_move_sends_the_moved_transform_and_the_keepalive_the_table(full_table
         t = ls.clock.now()
         for k in range(5):  # five moves, 50 ms apart, between two keepalives
             bus.publish(
-                keys.key(WS, "hologram.move", hologram_id="h3"),
+                keys.key(WS, "hologram.move", hologram_id="h3", agent_id="robot1"),
                 HologramMove(Header(stamp=t), "h3", "robot1", Pose((1.0 + 0.01 * k, 0.0, 0.9))),
             )
             ls.run_until(t + 0.05 * (k + 1))

@@ -9,45 +9,50 @@ one JSON object per line:
 * ``gateway_pose_p99_ms``: a PoseStamped (200 Hz) from a client of gateway A
   through zenoh and gateway B to a client of B, one way (clients in this
   process, one clock). Baseline: the reference rosbridge server's p99 of
-  1.6 ms through one server (rosbridge_suite 0.11.17, ROS 1, measured with
-  the same clients on a 2-core machine like this one; not re-measured here:
-  no ROS on this machine).
-* the load: PoseStamped messages with 8 publishing clients (two processes
-  of four) and 8 subscribing clients, pairwise on 8 topics, through one
-  gateway (which also carries each message over zenoh); each step's
-  ``cpu_us_per_msg`` is the gateway process's CPU time per delivered message
-  (a figure that a loaded machine does not distort the way it distorts the
-  rate).
+  1.6 ms through one server (measured once with the same client on a machine
+  with ROS 1; not re-measured here: no ROS on this machine), or with
+  ``--baseline-tree DIR`` the gateway of that checkout, run the same way in
+  the same run (``--rounds N``: each in turn, N times).
+* ``gateway_msgs_per_s``: PoseStamped messages delivered per second, in
+  aggregate, with 8 publishing clients (a separate process) and 8 subscribing
+  clients, pairwise on 8 topics, through one gateway (which also carries each
+  message over zenoh). Baseline: the reference server's 2,800 msgs/s with
+  16 clients (measured as above), or the baseline tree's; target 10,000. ``gateway_cpu_us_per_msg`` is the
+  gateway process's CPU time per delivered message (a figure that a loaded
+  machine does not distort the way it distorts the rate).
 * ``e2e_move_p99_ms``: a hologram moved by a headset app (a client of
-  gateway A, whose gateway claims it for its human) at 100 Hz, until every
-  subscriber has the new position: a headset app on gateway B and a zenoh
-  subscriber of the coordinator's states; the latest of the two per move.
-  Budget (the README's table): 2 ms. ``robot_p99_ms``: a robot's move (a
-  zenoh session here) until a headset app of gateway A has it. With
-  ``--compare-queued`` (default) a second deployment runs beside the first
-  with ``SARW_INLINE_HANDLERS=0`` (every sample waits for its node's thread,
-  the old receive path), moved at the same time: ``queued_p99_ms``.
-* ``gateway_saturation_msgs_per_s``: the offered rate of the 8 + 8 clients
-  doubles from 2,000 msgs/s until delivery falls behind (under 90% of what
-  was sent); the saturation throughput is the most delivered. Then the
-  latency (publisher's stamp to subscriber, one clock) at 50% and 90% of it.
-  Baseline: the reference server, which saturates one core at about 2,800
-  msgs/s with 8 + 8 clients and, sent more, buffers without bound (latency
-  of seconds); at 200 Hz its latency is p50 1.1 ms, p99 1.6 ms.
+  gateway A, whose gateway claims it for its human) at 100 Hz until every
+  subscriber has it, a headset app on gateway B and a zenoh subscriber of
+  the coordinator's states (the later of the two per move). Budget (the
+  README's table): 2 ms. Its ``robot_p99_ms``: a hologram moved by a robot
+  (a zenoh session in this process, holding it through the coordinator)
+  until a headset client of gateway A sees the new state. With
+  ``--queued`` the baseline is this checkout with ``SARW_INLINE_HANDLERS=0``
+  (every sample waits for its node's thread, the old receive path), in turn.
+* ``gateway_saturation_msgs_per_s``: the offered rate of 8 + 8 clients (two
+  sending processes of four, started together) doubles from 2,000 msgs/s
+  until delivery falls behind (under 90% of what was sent); the saturation
+  throughput is the most delivered, then the latency (the publisher's stamp
+  to the subscriber, one clock, on one of the eight topics) at 50% and 90%
+  of it. Baseline: the reference server, which saturates one core at about
+  2,800 msgs/s with 8 + 8 clients and, sent more, buffers without bound
+  (latency of seconds); at 200 Hz its latency is p50 1.1 ms, p99 1.6 ms.
+* ``gateway_known_type_publish_us``: the hub's cost per PoseStamped from a
+  publisher to a subscriber (in this process, no sockets) when the type is
+  known (checked and filled, :mod:`sarw_edge.gateway.rostypes`), against the
+  same message as a type nobody knows (passed as it came): the cost of filling.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import json
 import os
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +70,8 @@ from sarw_edge.protocol.sample import decode_sample  # noqa: E402
 from tests.support.procs import client_settings, node_command  # noqa: E402
 
 WS = "bench"
+#: latencies of the same moves seen on zenoh directly (robot -> coordinator -> here)
+ZENOH_ONLY: list[float] = []
 
 
 def free_port() -> int:
@@ -88,12 +95,16 @@ def wait_port(port: int, timeout: float = 30.0) -> None:
 NODE_MODE = "peer"
 
 
-def spawn_node(
-    kind: str, node_id: str, zport: int, params: dict[str, Any], inline: bool = True
-) -> subprocess.Popen[bytes]:
+#: the checkout whose nodes run (this one, or ``--baseline-tree``)
+TREE = REPO
+#: more environment for the node processes (``--queued``: the old receive path)
+NODE_ENV: dict[str, str] = {}
+
+
+def spawn_node(kind: str, node_id: str, zport: int, params: dict[str, Any]) -> subprocess.Popen[bytes]:
     cmd = node_command(kind, node_id, zport, params, workspace=WS, mode=NODE_MODE)
-    env = {**os.environ, "PYTHONPATH": str(REPO), "SARW_INLINE_HANDLERS": "1" if inline else "0"}
-    return subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {**os.environ, "PYTHONPATH": str(TREE), **NODE_ENV}
+    return subprocess.Popen(cmd, cwd=TREE, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def pose_stamped(t: float, seq: int) -> dict[str, Any]:
@@ -146,7 +157,67 @@ async def pose_latency(port_a: int, port_b: int, seconds: float) -> list[float]:
 # --------------------------------------------------------------------------- throughput
 
 
-async def publishers(port: int, rate: float, seconds: float, stamped: bool, first: int = 0, count: int = 8) -> None:
+async def publishers(port: int, rate: float, seconds: float) -> None:
+    """8 clients, client i publishing on /load/i at ``rate`` each."""
+    conns = [await ws(port) for _ in range(8)]
+    for i, c in enumerate(conns):
+        await c.send(json.dumps({"op": "advertise", "topic": f"/load/{i}", "type": "geometry_msgs/PoseStamped"}))
+    await asyncio.sleep(1.0)
+    texts = [
+        json.dumps({"op": "publish", "topic": f"/load/{i}", "msg": pose_stamped(1.0, 0)}) for i in range(len(conns))
+    ]
+    t0 = time.perf_counter()
+    k = 0
+    batch = 10
+    while time.perf_counter() - t0 < seconds:
+        for c, text in zip(conns, texts, strict=True):
+            for _ in range(batch):
+                await c.send(text)
+        k += batch
+        await asyncio.sleep(max(0.0, t0 + k / rate - time.perf_counter()))
+    for c in conns:
+        await c.close()
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def subscribers(port: int, seconds: float, pub_cmd: list[str], gw_pid: int) -> tuple[float, float]:
+    conns = [await ws(port) for _ in range(8)]
+    for i, c in enumerate(conns):
+        await c.send(json.dumps({"op": "subscribe", "topic": f"/load/{i}", "type": "geometry_msgs/PoseStamped"}))
+    counts = [0] * 8
+    stamps: list[float] = []
+
+    async def reader(i: int, c: ClientConnection) -> None:
+        async for _ in c:
+            counts[i] += 1
+
+    tasks = [asyncio.create_task(reader(i, c)) for i, c in enumerate(conns)]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(pub_cmd, cwd=REPO, env=env)
+    try:
+        # measure over the middle of the run: from 1.5 s after the publishers start
+        await asyncio.sleep(2.5)
+        c0, t0, cpu0 = sum(counts), time.perf_counter(), cpu_seconds(gw_pid)
+        await asyncio.sleep(seconds - 1.0)
+        c1, t1, cpu1 = sum(counts), time.perf_counter(), cpu_seconds(gw_pid)
+        stamps.append(t1 - t0)
+    finally:
+        await asyncio.get_running_loop().run_in_executor(None, proc.wait)
+    for t in tasks:
+        t.cancel()
+    for c in conns:
+        await c.close()
+    return (c1 - c0) / (t1 - t0), (cpu1 - cpu0) / max(1, c1 - c0) * 1e6
+
+
+async def load_publishers(
+    port: int, rate: float, seconds: float, stamped: bool, first: int = 0, count: int = 8
+) -> None:
     """``count`` clients, client i publishing on /load/<first + i>, ``rate`` in
     all; prints ``sent N S`` (messages, seconds of sending) when done.
     ``stamped``: the messages on /load/0 carry their send time (latency is
@@ -180,12 +251,6 @@ async def publishers(port: int, rate: float, seconds: float, stamped: bool, firs
     print(f"sent {sent} {elapsed:.4f}", flush=True)
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 async def load_step(port: int, rate: float, seconds: float, gw_pid: int, stamped: bool) -> dict[str, Any]:
     """One offered rate: delivered msgs/s over the middle of the run, what was
     sent, the gateway's CPU per delivered message, latencies when stamped."""
@@ -208,7 +273,7 @@ async def load_step(port: int, rate: float, seconds: float, gw_pid: int, stamped
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     procs = []
     for first in (0, 4):  # two sending processes of four clients: the load has two cores to use
-        cmd = [sys.executable, __file__, "--role", "pub", "--port", str(port), "--rate", str(rate / 2)]
+        cmd = [sys.executable, __file__, "--role", "load", "--port", str(port), "--rate", str(rate / 2)]
         cmd += ["--seconds", str(seconds), "--first", str(first), "--count", "4"]
         procs.append(
             subprocess.Popen(
@@ -264,7 +329,7 @@ async def load_step(port: int, rate: float, seconds: float, gw_pid: int, stamped
     }
 
 
-def saturation(port: int, gw_pid: int, seconds: float, start: float = 2000.0, top: float = 128_000.0) -> None:
+def saturation(port: int, gw_pid: int, seconds: float, start: float = 2000.0, top: float = 128_000.0) -> dict[str, Any]:
     """Double the offered rate until delivery falls behind what was sent;
     then the latency at 50% and 90% of the most delivered."""
     steps: list[dict[str, Any]] = []
@@ -292,10 +357,8 @@ def saturation(port: int, gw_pid: int, seconds: float, start: float = 2000.0, to
             "p50_ms": round(float(np.median(lat)), 3) if len(lat) else None,
             "p99_ms": round(float(np.percentile(lat, 99)), 3) if len(lat) else None,
         }
-    line(
-        "gateway_saturation_msgs_per_s",
-        sat,
-        "msgs/s",
+    return dict(
+        value=sat,
         baseline=2800.0,
         ratio=round(sat / 2800.0, 3),
         limit=limit,
@@ -308,6 +371,70 @@ def saturation(port: int, gw_pid: int, seconds: float, start: float = 2000.0, to
 
 
 # --------------------------------------------------------------------------- e2e move
+
+
+async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
+    bus = open_bus(WS, client_settings(zport, NODE_MODE))
+    try:
+        token = keys.key(WS, "live", device_id="bench", node_id="robot1", incarnation="b1")
+        bus.declare_token(token)
+        await asyncio.sleep(0.3)
+        claim = OwnershipClaim(Header(), "h1", "robot1", AgentKind.ROBOT, token)
+        for _ in range(100):
+            if any(
+                isinstance(f, OwnershipGrant)
+                for _, f in bus.query(keys.key(WS, "coord.claim", hologram_id="h1", agent_id="robot1"), claim)
+            ):
+                break
+            await asyncio.sleep(0.05)
+        else:
+            raise SystemExit("robot claim not granted")
+        client = await ws(port_a)
+        await client.send(json.dumps({"op": "subscribe", "topic": "/alice/hologram/h1"}))
+        await asyncio.sleep(0.5)
+        sent: dict[float, float] = {}
+        lat: list[float] = []
+
+        async def reader() -> None:
+            async for m in client:
+                x = round(json.loads(m)["msg"]["pose"]["position"]["x"], 6)
+                t = sent.pop(x, None)
+                if t is not None:
+                    lat.append(time.perf_counter() - t)
+
+        task = asyncio.create_task(reader())
+        sent_z: dict[float, float] = {}
+        lat_z: list[float] = []
+
+        def on_state(k: str, f: Any) -> None:  # runs on zenoh's thread: the same state without the gateway
+            for st in f.states:
+                t = sent_z.pop(round(st.pose.position[0], 6), None)
+                if t is not None:
+                    lat_z.append(time.perf_counter() - t)
+
+        # the zenoh-only leg, timed in zenoh's callback thread (no inbox hop)
+        zsub = bus.session.declare_subscriber(
+            keys.key(WS, "holograms.state"),
+            lambda sample: on_state(
+                str(sample.key_expr), decode_sample(str(sample.key_expr), sample.payload.to_bytes())
+            ),
+        )
+        key = keys.key(WS, "hologram.move", hologram_id="h1", agent_id="robot1")
+        n = int(seconds * 100)
+        t0 = time.perf_counter()
+        for i in range(n):
+            x = round(1.0 + i * 1e-3, 6)
+            sent[x] = sent_z[x] = time.perf_counter()
+            bus.publish(key, HologramMove(Header(), "h1", "robot1", Pose((x, 0.5, 0.8))))
+            await asyncio.sleep(max(0.0, t0 + (i + 1) / 100 - time.perf_counter()))
+        await asyncio.sleep(0.5)
+        task.cancel()
+        await client.close()
+        zsub.undeclare()
+        ZENOH_ONLY.extend(lat_z[int(0.1 * len(lat_z)) :])
+        return lat[int(0.1 * len(lat)) :]
+    finally:
+        bus.close()
 
 
 def _zenoh_positions(bus: Any, hologram_id: str, into: dict[float, float]) -> Any:
@@ -392,54 +519,6 @@ async def headset_move(port_a: int, port_b: int, zport: int, seconds: float) -> 
         bus.close()
 
 
-async def robot_move(port_a: int, zport: int, seconds: float) -> list[float]:
-    """A robot (a zenoh session here) holds h1 and moves it at 100 Hz until a
-    headset app of gateway A has it -> ms per move."""
-    bus = open_bus(WS, client_settings(zport, NODE_MODE))
-    try:
-        token = keys.key(WS, "live", device_id="bench", node_id="robot1", incarnation="b1")
-        bus.declare_token(token)
-        await asyncio.sleep(0.3)
-        claim = OwnershipClaim(Header(), "h1", "robot1", AgentKind.ROBOT, token)
-        for _ in range(100):
-            if any(
-                isinstance(f, OwnershipGrant)
-                for _, f in bus.query(keys.key(WS, "coord.claim", hologram_id="h1"), claim)
-            ):
-                break
-            await asyncio.sleep(0.05)
-        else:
-            raise SystemExit("robot claim not granted")
-        client = await ws(port_a)
-        await client.send(json.dumps({"op": "subscribe", "topic": "/alice/hologram/h1"}))
-        await asyncio.sleep(0.5)
-        sent: dict[float, float] = {}
-        lat: list[float] = []
-
-        async def reader() -> None:
-            async for m in client:
-                x = round(json.loads(m)["msg"]["pose"]["position"]["x"], 6)
-                t = sent.pop(x, None)
-                if t is not None:
-                    lat.append((time.perf_counter() - t) * 1e3)
-
-        task = asyncio.create_task(reader())
-        key = keys.key(WS, "hologram.move", hologram_id="h1")
-        n = int(seconds * 100)
-        t0 = time.perf_counter()
-        for i in range(n):
-            x = round(1.0 + i * 1e-3, 6)
-            sent[x] = time.perf_counter()
-            bus.publish(key, HologramMove(Header(), "h1", "robot1", Pose((x, 0.5, 0.8))))
-            await asyncio.sleep(max(0.0, t0 + (i + 1) / 100 - time.perf_counter()))
-        await asyncio.sleep(0.5)
-        task.cancel()
-        await client.close()
-        return lat[int(0.1 * len(lat)) :]
-    finally:
-        bus.close()
-
-
 # --------------------------------------------------------------------------- main
 
 
@@ -449,25 +528,74 @@ def line(name: str, value: float, unit: str, **extra: Any) -> None:
     )
 
 
-@contextlib.contextmanager
-def deployment(inline: bool = True) -> Iterator[tuple[int, int, int, list[subprocess.Popen[bytes]]]]:
-    """A router here and three node processes: a coordinator and two gateways
-    (alice's headset on A, bob's on B). -> zenoh port, A's port, B's port, procs."""
+def known_type_publish(n: int = 20000) -> tuple[float, float]:
+    """Per-message cost (us) of a PoseStamped published through the hub to one
+    subscriber: of a known type (checked and filled, as the reference does),
+    and the same message as a type nobody knows (passed as it came)."""
+    from sarw_edge.gateway.hub import Hub
+    from sarw_edge.gateway.rostypes import types
+
+    def cost(type_name: str) -> float:
+        hub = Hub(types=types())
+        pub, sub = hub.open_client(), hub.open_client()
+        pub.receive_text(json.dumps({"op": "advertise", "topic": "/p", "type": type_name}), 0.0)
+        sub.receive_text(json.dumps({"op": "subscribe", "topic": "/p"}), 0.0)
+        text = json.dumps({"op": "publish", "topic": "/p", "msg": pose_stamped(1.0, 3)})
+        best = float("inf")
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(n // 5):
+                pub.receive_text(text, 0.0)
+                sub.data_to_send()
+                hub.take_events()
+            best = min(best, (time.perf_counter() - t0) / (n // 5) * 1e6)
+        return best
+
+    return cost("geometry_msgs/PoseStamped"), cost("bench_msgs/PoseStamped")
+
+
+def run_tree(tree: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """The process benchmarks against the gateway and coordinator of ``tree``."""
+    global TREE
+    TREE = tree
     zport = free_port()
     port_a, port_b = free_port(), free_port()
     router = open_bus(WS, ZenohSettings(mode="router", listen=(f"tcp/127.0.0.1:{zport}",), multicast_scouting=False))
     procs: list[subprocess.Popen[bytes]] = []
+    out: dict[str, Any] = {}
     try:
+        headsets = [{"human_id": "alice"}]
         holos = [{"id": "h1", "model": "tomato"}, {"id": "h2", "model": "apple"}]
-        procs.append(spawn_node("coordinator", "coord", zport, {"holograms": holos, "keepalive_hz": 1}, inline))
-        gwa = {"port": port_a, "headsets": [{"human_id": "alice"}], "queue_limit": 20000}
-        procs.append(spawn_node("gateway", "gwa", zport, gwa, inline))
-        gwb = {"port": port_b, "headsets": [{"human_id": "bob"}]}
-        procs.append(spawn_node("gateway", "gwb", zport, gwb, inline))
+        procs.append(spawn_node("coordinator", "coord", zport, {"holograms": holos, "keepalive_hz": 1}))
+        procs.append(spawn_node("gateway", "gwa", zport, {"port": port_a, "headsets": headsets, "queue_limit": 20000}))
+        procs.append(
+            spawn_node("gateway", "gwb", zport, {"port": port_b, "headsets": [*headsets, {"human_id": "bob"}]})
+        )
         wait_port(port_a)
         wait_port(port_b)
         time.sleep(1.0)
-        yield zport, port_a, port_b, procs
+        out["pose"] = np.array(asyncio.run(pose_latency(port_a, port_b, args.seconds))) * 1e3
+        if not args.skip_move:
+            ZENOH_ONLY.clear()
+            out["move"] = np.array(asyncio.run(e2e_move(port_a, zport, args.seconds))) * 1e3
+            out["zenoh"] = np.array(ZENOH_ONLY) * 1e3
+            out["head"] = asyncio.run(headset_move(port_a, port_b, zport, args.seconds))
+        pub_cmd = [
+            sys.executable,
+            __file__,
+            "--role",
+            "pub",
+            "--port",
+            str(port_a),
+            "--rate",
+            str(args.rate),
+            "--seconds",
+            str(args.seconds + 2),
+        ]
+        out["rate"], out["cpu_us"] = asyncio.run(subscribers(port_a, args.seconds + 1.0, pub_cmd, procs[1].pid))
+        if args.saturation:
+            out["saturation"] = saturation(port_a, procs[1].pid, args.seconds)
+        return out
     finally:
         for p in procs:
             p.terminate()
@@ -479,98 +607,150 @@ def deployment(inline: bool = True) -> Iterator[tuple[int, int, int, list[subpro
         router.close()
 
 
-def _p(values: list[float], q: float) -> float | None:
-    return round(float(np.percentile(values, q)), 4) if values else None
-
-
-def moves(seconds: float, compare: bool) -> list[tuple[dict[str, list[float]], list[float]]]:
-    """The moves through nodes handling inline (and, with ``compare``, through
-    a second deployment whose every sample waits for its node's thread, at
-    the same time: both see the same machine)."""
-    with contextlib.ExitStack() as stack:
-        deps = [stack.enter_context(deployment(inline)) for inline in ((True, False) if compare else (True,))]
-
-        async def both_heads() -> list[dict[str, list[float]]]:
-            return list(await asyncio.gather(*(headset_move(a, b, z, seconds) for z, a, b, _ in deps)))
-
-        async def both_robots() -> list[list[float]]:
-            return list(await asyncio.gather(*(robot_move(a, z, seconds) for z, a, _, _ in deps)))
-
-        heads = asyncio.run(both_heads())
-        robots = asyncio.run(both_robots())
-    return list(zip(heads, robots, strict=True))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else "")
     ap.add_argument("--seconds", type=float, default=4.0)
-    ap.add_argument("--rate", type=float, default=16000.0, help="messages/s in all (--role pub)")
-    ap.add_argument("--role", default="main", choices=["main", "pub"])
+    ap.add_argument("--rate", type=float, default=2000.0, help="messages/s per publishing client")
     ap.add_argument("--port", type=int, default=0)
-    ap.add_argument("--stamped", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--first", type=int, default=0, help=argparse.SUPPRESS)
-    ap.add_argument("--count", type=int, default=8, help=argparse.SUPPRESS)
     ap.add_argument(
         "--node-mode",
         default="peer",
         choices=["peer", "client"],
         help="how the nodes join the router (peer: as `sarw-edge up` starts them)",
     )
-    ap.add_argument("--only", choices=["pose", "move", "saturation"], action="append")
     ap.add_argument(
-        "--compare-queued",
+        "--baseline-tree",
+        type=Path,
+        default=None,
+        help="a checkout of an earlier commit (a git worktree of main): its gateway runs the same, in this run",
+    )
+    ap.add_argument(
+        "--rounds", type=int, default=1, help="with --baseline-tree or --queued: ours and the baseline in turn, N times"
+    )
+    ap.add_argument("--skip-move", action="store_true", help="leave out e2e_move_p99_ms")
+    ap.add_argument(
+        "--queued",
+        action="store_true",
+        help="the baseline: this checkout with every sample waiting for its node's thread (SARW_INLINE_HANDLERS=0)",
+    )
+    ap.add_argument(
+        "--saturation",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="also time the moves with every sample waiting for its node's thread (the old receive path)",
+        help="gateway_saturation_msgs_per_s (ours only)",
     )
-    ap.add_argument("--queued", action="store_true", help="pose and saturation with the old receive path")
+    ap.add_argument("--stamped", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--first", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--count", type=int, default=8, help=argparse.SUPPRESS)
+    ap.add_argument("--role", dest="role", choices=["main", "pub", "load"], default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     global NODE_MODE
     NODE_MODE = args.node_mode
     if args.role == "pub":
-        asyncio.run(publishers(args.port, args.rate, args.seconds, args.stamped, args.first, args.count))
+        asyncio.run(publishers(args.port, args.rate, args.seconds))
         return
-    only = set(args.only or ["pose", "move", "saturation"])
-    if "move" in only:
-        runs = moves(args.seconds, args.compare_queued)
-        head, robot = runs[0]
-        extra: dict[str, Any] = {}
-        if args.compare_queued:
-            qhead, qrobot = runs[1]
-            extra = {"queued_p99_ms": _p(qhead["every"], 99), "queued_p50_ms": _p(qhead["every"], 50)}
-            extra["queued_robot_p99_ms"] = _p(qrobot, 99)
+    if args.role == "load":
+        asyncio.run(load_publishers(args.port, args.rate, args.seconds, args.stamped, args.first, args.count))
+        return
+
+    known, unknown = known_type_publish()
+    line(
+        "gateway_known_type_publish_us",
+        known,
+        "us",
+        baseline=round(unknown, 3),
+        ratio=round(unknown / known, 3),
+        baseline_source="the same PoseStamped as a type nobody knows (passed as it came), same hub",
+    )
+    ours: list[dict[str, Any]] = []
+    base: list[dict[str, Any]] = []
+    global NODE_ENV
+    for _ in range(args.rounds if args.baseline_tree is not None or args.queued else 1):
+        NODE_ENV = {}
+        ours.append(run_tree(REPO, args))
+        if args.baseline_tree is not None:
+            base.append(run_tree(args.baseline_tree.resolve(), args))
+        elif args.queued:
+            NODE_ENV = {"SARW_INLINE_HANDLERS": "0"}
+            base.append(run_tree(REPO, argparse.Namespace(**{**vars(args), "saturation": False})))
+    NODE_ENV = {}
+    base_name = (
+        str(args.baseline_tree) if args.baseline_tree is not None else "the old receive path (SARW_INLINE_HANDLERS=0)"
+    )
+    pose = np.concatenate([r["pose"] for r in ours])
+    p99 = float(np.percentile(pose, 99))
+    extra: dict[str, Any] = {"baseline": 1.6, "ratio": round(1.6 / p99, 3)}
+    extra["baseline_source"] = "reference rosbridge 0.11.17 one server, measured with the same client"
+    if base:
+        b99 = float(np.percentile(np.concatenate([r["pose"] for r in base]), 99))
+        bp = np.concatenate([r["pose"] for r in base])
+        extra = {
+            "baseline": round(b99, 4),
+            "ratio": round(b99 / p99, 3),
+            "baseline_p50_ms": round(float(np.median(bp)), 4),
+            "baseline_source": base_name,
+        }
+    line("gateway_pose_p99_ms", p99, "ms", p50_ms=round(float(np.median(pose)), 4), n=len(pose), **extra)
+    if not args.skip_move:
+        mv = np.concatenate([r["move"] for r in ours])
+        z = np.concatenate([r["zenoh"] for r in ours])
+        every = [x for r in ours for x in r["head"]["every"]]
+        move_extra: dict[str, Any] = {}
+        if base:
+            b_every = [x for r in base for x in r["head"]["every"]]
+            move_extra = {
+                "baseline": _p(b_every, 99),
+                "ratio": round((_p(b_every, 99) or 0.0) / (_p(every, 99) or 1.0), 3),
+                "baseline_p50_ms": _p(b_every, 50),
+                "baseline_robot_p99_ms": _p([x for r in base for x in r["move"]], 99),
+                "baseline_source": base_name,
+            }
         line(
             "e2e_move_p99_ms",
-            _p(head["every"], 99) or float("nan"),
+            _p(every, 99) or float("nan"),
             "ms",
             budget=2.0,
-            p50_ms=_p(head["every"], 50),
-            n=len(head["every"]),
-            missed=int(head["missed"][0]),
-            headset_p99_ms=_p(head["headset"], 99),
-            zenoh_p99_ms=_p(head["zenoh"], 99),
-            robot_p99_ms=_p(robot, 99),
-            robot_p50_ms=_p(robot, 50),
+            p50_ms=_p(every, 50),
+            n=len(every),
+            missed=int(sum(r["head"]["missed"][0] for r in ours)),
+            headset_p99_ms=_p([x for r in ours for x in r["head"]["headset"]], 99),
+            zenoh_p99_ms=_p([x for r in ours for x in r["head"]["zenoh"]], 99),
+            robot_p99_ms=round(float(np.percentile(mv, 99)), 4),
+            robot_p50_ms=round(float(np.median(mv)), 4),
+            robot_zenoh_only_p50_ms=round(float(np.median(z)), 4) if len(z) else None,
+            robot_zenoh_only_p99_ms=round(float(np.percentile(z, 99)), 4) if len(z) else None,
             load=round(os.getloadavg()[0], 2),
-            **extra,
+            **move_extra,
         )
-    if only & {"pose", "saturation"}:
-        with deployment(not args.queued) as (_, port_a, port_b, procs):
-            if "pose" in only:
-                lat = np.array(asyncio.run(pose_latency(port_a, port_b, args.seconds))) * 1e3
-                p99 = float(np.percentile(lat, 99))
-                line(
-                    "gateway_pose_p99_ms",
-                    p99,
-                    "ms",
-                    baseline=1.6,
-                    ratio=round(1.6 / p99, 3),
-                    p50_ms=round(float(np.median(lat)), 4),
-                    n=len(lat),
-                    baseline_source="reference rosbridge_suite 0.11.17 (ROS 1), one server, 200 Hz: p99 1.6 ms",
-                )
-            if "saturation" in only:
-                saturation(port_a, procs[1].pid, args.seconds)
+    rate = float(np.median([r["rate"] for r in ours]))
+    cpu = float(np.median([r["cpu_us"] for r in ours]))
+    extra = {"baseline": 2800.0, "ratio": round(rate / 2800.0, 3)}
+    extra["baseline_source"] = "reference rosbridge 0.11.17, 16 clients"
+    if base:
+        b_rate = float(np.median([r["rate"] for r in base]))
+        b_cpu = float(np.median([r["cpu_us"] for r in base]))
+        extra = {
+            "baseline": round(b_rate, 1),
+            "ratio": round(rate / b_rate, 3),
+            "baseline_cpu_us_per_msg": round(b_cpu, 1),
+            "baseline_source": base_name,
+        }
+    line(
+        "gateway_msgs_per_s",
+        rate,
+        "msgs/s",
+        target=10000,
+        offered=8 * args.rate,
+        gateway_cpu_us_per_msg=round(cpu, 1),
+        **extra,
+    )
+    if args.saturation:
+        sat = dict(ours[0]["saturation"])
+        line("gateway_saturation_msgs_per_s", sat.pop("value"), "msgs/s", **sat)
+
+
+def _p(values: list[float], q: float) -> float | None:
+    return round(float(np.percentile(values, q)), 4) if values else None
 
 
 if __name__ == "__main__":

@@ -226,7 +226,7 @@ class ScaleProbe(Node[ProbeParams]):
                 r = p.carry_radius
                 pose = Pose((r * math.cos(a), r * math.sin(a), 1.2), (0.0, 0.0, 0.0, 1.0))
                 self.publish(
-                    self.key("hologram.move", hologram_id=hid),
+                    self.key("hologram.move", hologram_id=hid, agent_id=self.node_id),
                     HologramMove(self.header("map", stamp=now, stream="move"), hid, self.node_id, pose),
                 )
 
