@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 import pytest
 
@@ -107,3 +109,34 @@ def test_drain_wakes_for_a_post_from_another_thread() -> None:
     while n == 0 and time.monotonic() - t0 < 5:
         n = ib.drain(timeout=2.0)
     assert got == [7] and time.monotonic() - t0 < 1.5
+
+
+def test_after_an_escaped_error_nothing_runs_inline_and_the_drain_raises_it_first() -> None:
+    ib = Inbox()
+    ib.inline = True
+    counted: list[str] = []
+
+    def guard(fn: Callable[..., None], args: tuple[Any, ...]) -> None:  # as a node's: counts a bug, not a fatal one
+        try:
+            fn(*args)
+        except RuntimeError as err:
+            counted.append(str(err))
+
+    ib.guard = guard
+    got: list[int] = []
+
+    def bug() -> None:
+        raise RuntimeError("counted")
+
+    def fatal() -> None:
+        raise MemoryError("state gone")
+
+    ib.deliver(bug)  # counted by the guard, inline: nothing is handed over
+    assert counted == ["counted"] and ib.empty()
+    ib.deliver(fatal)
+    ib.deliver(got.append, 1)  # the node is stopping: queued, not run
+    assert got == [] and not ib.empty()
+    with pytest.raises(MemoryError, match="state gone"):
+        ib.drain()
+    assert got == []
+    assert ib.drain() == 1 and got == [1]  # a driver that goes on gets the rest in order
