@@ -129,10 +129,15 @@ class ClaimLink:
 
     def tick(self, now: float) -> None:
         """Send the retries that are due (call from the node's tick)."""
-        self._sent(self.client.due(now))
+        before = self._statuses()  # before ``due``: a claim it times out is a change to tell
+        self._sent(self.client.due(now), before)
 
-    def _sent(self, outs: list[Outgoing]) -> None:
-        before = {h: self.client.status(h) for h in self.client.known()}
+    def _statuses(self) -> dict[str, ClaimStatus]:
+        return {h: self.client.status(h) for h in self.client.known()}
+
+    def _sent(self, outs: list[Outgoing], before: dict[str, ClaimStatus]) -> None:
+        """Send ``outs``; tell ``on_change`` of every status that is not what
+        it was in ``before`` (taken before the client decided them)."""
         for out in outs:
             self._send(out)
         for h, st in before.items():
@@ -154,7 +159,8 @@ class ClaimLink:
         up = bool(self._epochs)
         if up == self.client.coordinator_up and not (alive and up):
             return
-        self._sent(self.client.on_coordinator(up, self._now()))
+        before = self._statuses()
+        self._sent(self.client.on_coordinator(up, self._now()), before)
         if up:
             for key, frame in self.client.held_moves():
                 self.node.publish(key, frame)

@@ -30,10 +30,13 @@ from sarw_edge.apps.scale.layout import deployment, device_file, gateway_of
 from sarw_edge.apps.scale.lockstep_run import probe_params, write_scenario
 from sarw_edge.apps.scale.probe import ScaleProbe
 from sarw_edge.apps.scale.room import human_id
+from sarw_edge.bus.base import Bus
 from sarw_edge.errors import BusError, SarwError
 from sarw_edge.node.base import NodeContext
 from sarw_edge.node.clock import WallClock
 from sarw_edge.node.process import run_node
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import NodePresence
 
 
 def free_port() -> int:
@@ -61,7 +64,7 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
-def _open_bus(workspace: str, port: int, timeout: float) -> object:
+def _open_bus(workspace: str, port: int, timeout: float) -> Bus:
     from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
 
     # a peer, as the device's nodes are: no router hop more than theirs
@@ -76,6 +79,18 @@ def _open_bus(workspace: str, port: int, timeout: float) -> object:
             if time.monotonic() > deadline:
                 raise
             time.sleep(0.2)
+
+
+def _ask_presence(bus: Bus, probe: ScaleProbe) -> None:
+    """Ask who is there (as a late joiner does) and hand the answers to the
+    probe's thread."""
+    try:
+        replies = bus.query(keys.pattern(probe.workspace, "presence"), timeout=1.0)
+    except BusError:
+        return
+    for key, frame in replies:
+        if isinstance(frame, NodePresence):
+            bus.inbox.post(probe.on_presence, key, frame)
 
 
 def run_live(cfg: ScaleConfig, workdir: Path, start_timeout_s: float = 300.0) -> Capture:
@@ -122,20 +137,28 @@ def run_live(cfg: ScaleConfig, workdir: Path, start_timeout_s: float = 300.0) ->
     errors: list[str] = []
     try:
         bus = _open_bus(workspace, zport, 60.0)
-        ctx = NodeContext(workspace, "harness", "probe", ScaleProbe.KIND, bus, WallClock())  # type: ignore[arg-type]
+        ctx = NodeContext(workspace, "harness", "probe", ScaleProbe.KIND, bus, WallClock())
         probe = ScaleProbe(ctx, probe_params(cfg, measure_from=float("inf")))
         thread = threading.Thread(target=run_node, args=(probe, stop), name="probe", daemon=True)
         thread.start()
         deadline = time.monotonic() + start_timeout_s
         while probe.state != "running" and thread.is_alive():
             time.sleep(0.05)  # its start (on the probe's thread) makes its tables
+        asked = 0.0
         while not expected <= set(probe.present) and time.monotonic() < deadline:
             if up.poll() is not None:
                 raise SarwError(f"sarw-edge up exited with {up.returncode} before every node started (see {log.name})")
+            if time.monotonic() - asked > 2.0:  # a presence sent before our subscription reached its node
+                asked = time.monotonic()
+                _ask_presence(bus, probe)
             time.sleep(0.2)
         missing = expected - set(probe.present)
         if missing:
             raise SarwError(f"nodes not present after {start_timeout_s:.0f} s: {sorted(missing)} (see {log.name})")
+        # the coordinator answers claims: a claim sent before it was reachable
+        # waits for its timeout, which would leave the window without one
+        while probe.params.claim_id and probe.granted == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
         farm = HeadsetFarm(
             {human_id(i): ports[int(gateway_of(cfg, i).rsplit("-", 1)[1])] for i in range(cfg.humans)},
             cfg.headset_hz,
@@ -199,7 +222,7 @@ def run_live(cfg: ScaleConfig, workdir: Path, start_timeout_s: float = 300.0) ->
         if thread is not None:
             thread.join(10.0)
         if bus is not None:
-            bus.close()  # type: ignore[attr-defined]
+            bus.close()
         if up.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 up.send_signal(signal.SIGINT)

@@ -84,6 +84,8 @@ class ScaleProbe(Node[ProbeParams]):
         self.conflicts = 0
         self.claim_ms: list[float] = []
         self.claims_refused = 0
+        #: grants of ``claim_id`` so far, measured or not (the run waits for one)
+        self.granted = 0
         self.present: dict[str, NodePresence] = {}
         self._health: dict[str, bytes] = {}  # key -> the newest health frame, undecoded
         self._raw: list[Handle] = []
@@ -187,6 +189,7 @@ class ScaleProbe(Node[ProbeParams]):
         hid = view.hologram_id
         if hid == self.params.claim_id:
             if view.status is ClaimStatus.GRANTED:
+                self.granted += 1
                 if self._claimed_at >= 0 and self.measuring:
                     self.claim_ms.append((self.clock.now() - self._claimed_at) * 1e3)
                 self._claimed_at = -1.0
