@@ -91,6 +91,9 @@ def test_fanout_counts_every_subscriber_and_finds_misses_and_reordering() -> Non
     assert len(every) == 2  # a and b reached all three
     assert every[0] == pytest.approx(15.0) and every[1] == pytest.approx(210.0)
     assert each["probe"] == pytest.approx([10.0, 10.0, 10.0])
+    # a move sent after the window (still on its way when the run ends) is not a miss
+    every, _, missed, _ = fanout(published, moves, subs, t_from=0.0, t_to=10.1)
+    assert missed == 0 and len(every) == 2
 
 
 def test_fitted_exponents() -> None:

@@ -15,6 +15,7 @@ got is *missed*; one it got before an older one is *out of order*.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -66,9 +67,12 @@ def fanout(
     moves: Mapping[tuple[str, PosKey], tuple[float, str]],
     subscribers: Mapping[str, Arrivals],
     t_from: float,
+    t_to: float = math.inf,
 ) -> tuple[list[float], dict[str, list[float]], int, int]:
     """-> (latency to every subscriber per move, ms; per subscriber the
-    latencies, ms; positions missed; positions out of order)."""
+    latencies, ms; positions missed; positions out of order). Only the moves
+    sent from ``t_from`` to ``t_to`` count (the arrivals are collected a while
+    longer: a move sent at the window's end is still on its way)."""
     first: dict[str, dict[str, dict[PosKey, float]]] = {}
     out_of_order = 0
     for name, arrivals in subscribers.items():
@@ -92,7 +96,7 @@ def fanout(
     for hid, states in published.items():
         for _, pk, _t in states:
             mv = moves.get((hid, pk))
-            if mv is None or mv[0] < t_from:
+            if mv is None or not t_from <= mv[0] <= t_to:
                 continue
             worst = 0.0
             complete = True
@@ -134,7 +138,7 @@ def figures(c: Capture) -> dict[str, Any]:
     f["claim_p99_ms"] = _r(pct(c.claim_ms, 99))
     f["claims"] = len(c.claim_ms)
 
-    every, each, missed, ooo = fanout(c.published, c.moves, c.subscribers, c.t_from)
+    every, each, missed, ooo = fanout(c.published, c.moves, c.subscribers, c.t_from, c.t_from + c.window_s)
     f["moves"] = len(every)
     if c.mode == "lockstep":  # simulated time: no network delay, headsets read at their tick
         every, each = [], {}

@@ -64,6 +64,10 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
+#: arrivals are collected this long after the window (only the moves sent in it count)
+FANOUT_GRACE_S = 1.0
+
+
 def _open_bus(workspace: str, port: int, timeout: float) -> Bus:
     from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
 
@@ -190,6 +194,7 @@ def run_live(cfg: ScaleConfig, workdir: Path, start_timeout_s: float = 300.0) ->
                 cpu[n] = b - a
         cpu["harness"] = own
         kinds["harness"] = "scale-probe"
+        time.sleep(FANOUT_GRACE_S)  # the moves sent at the window's end reach the headset apps
         errors += farm.errors
         farm.stop()
         apps = {f"app-{h}": a.seen for h, a in farm.apps.items()}
