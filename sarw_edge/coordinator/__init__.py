@@ -7,7 +7,7 @@ as a sans-I/O state machine (paper section III-D).
     effects = core.handle(Claim("h1", "robot1", AgentKind.ROBOT, token), now)
 
 Events (:mod:`~sarw_edge.coordinator.events`): Spawn, Remove, Claim, Release,
-Move, TokenSeen, TokenGone, ModelAdded, Tick. Effects: Answer (the reply),
+Offer, Accept (a hand-over), Move, TokenSeen, TokenGone, ModelAdded, Tick. Effects: Answer (the reply),
 Journal* (durable before what follows them), StatesChanged, OwnershipChanged,
 Spawned, KeepAlive, FlushPoses. The rules are in
 :mod:`~sarw_edge.coordinator.core`; the node that wires it to the bus and the
@@ -16,6 +16,7 @@ SQLite journal is :mod:`sarw_edge.kinds.coordinator`.
 
 from sarw_edge.coordinator.core import KIND_RANK, Coordinator, CoordinatorConfig, check_token, claim_rank
 from sarw_edge.coordinator.events import (
+    Accept,
     Ack,
     Answer,
     Claim,
@@ -30,6 +31,8 @@ from sarw_edge.coordinator.events import (
     KeepAlive,
     ModelAdded,
     Move,
+    Offer,
+    Offered,
     OwnershipChanged,
     Release,
     Remove,
@@ -44,6 +47,7 @@ from sarw_edge.coordinator.events import (
 
 __all__ = [
     "KIND_RANK",
+    "Accept",
     "Ack",
     "Answer",
     "Claim",
@@ -60,6 +64,8 @@ __all__ = [
     "KeepAlive",
     "ModelAdded",
     "Move",
+    "Offer",
+    "Offered",
     "OwnershipChanged",
     "Release",
     "Remove",

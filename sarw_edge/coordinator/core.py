@@ -23,6 +23,15 @@ Rules (paper section III-D; issue 5):
   ``token_grace_s`` (``restart_grace_s`` for leases restored after a
   restart) or it ends (``lease_unconfirmed``). A claim naming a token already
   seen gone is refused.
+* **Hand-over.** The holder may offer its hologram to one named agent
+  (:class:`Offer`); the hologram stays the holder's, so a claim by anyone
+  else is refused as before. When the named agent accepts (:class:`Accept`)
+  ownership passes to it in one step: one journaled row, one grant
+  (``reason="transferred"``), never a moment in which the hologram is free.
+  An accept by anyone but the named agent is refused (``not_offered``). A
+  new offer replaces the old; the offer ends when the holder withdraws it
+  (an empty ``to_agent``), releases the hologram or loses its lease. Offers
+  are soft state: not journaled.
 * **Moves** are applied only from the holder; any other move changes nothing
   and is counted (``moves_refused``, ``moves_unknown``).
 * **Spawn and remove** are open to every agent unless ``spawners`` lists the
@@ -49,6 +58,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sarw_edge.coordinator.events import (
+    Accept,
     Ack,
     Answer,
     Claim,
@@ -63,6 +73,8 @@ from sarw_edge.coordinator.events import (
     KeepAlive,
     ModelAdded,
     Move,
+    Offer,
+    Offered,
     OwnershipChanged,
     Release,
     Remove,
@@ -120,7 +132,18 @@ class CoordinatorConfig:
 class _Entry:
     """One live hologram (mutable: the core owns it alone)."""
 
-    __slots__ = ("_state", "confirm_by", "hologram_id", "model_hash", "owner", "owner_kind", "pose", "token", "version")
+    __slots__ = (
+        "_state",
+        "confirm_by",
+        "hologram_id",
+        "model_hash",
+        "offer_to",
+        "owner",
+        "owner_kind",
+        "pose",
+        "token",
+        "version",
+    )
 
     def __init__(self, hologram_id: str, model_hash: str, pose: Pose, version: int) -> None:
         self.hologram_id = hologram_id
@@ -132,6 +155,8 @@ class _Entry:
         self.token = ""
         #: an unconfirmed lease ends at this time; ``inf`` when confirmed or free
         self.confirm_by = math.inf
+        #: the agent the holder offered it to ("" none)
+        self.offer_to = ""
         self._state: HologramState | None = None
 
     def state(self) -> HologramState:
@@ -188,6 +213,8 @@ class Coordinator:
             Move: self._move,
             Claim: self._claim,
             Release: self._release,
+            Offer: self._offer,
+            Accept: self._accept,
             Spawn: self._spawn,
             Remove: self._remove,
             TokenSeen: self._token_seen,
@@ -345,7 +372,8 @@ class Coordinator:
         self._grant(e, winner, now, out)
         self.counters["claims_lost"] = self.counters.get("claims_lost", 0) + len(w.candidates) - 1
 
-    def _grant(self, e: _Entry, c: Claim, now: float, out: list[Effect]) -> None:
+    def _grant(self, e: _Entry, c: Claim, now: float, out: list[Effect], from_agent: str = "") -> None:
+        e.offer_to = ""
         if e.token and e.token != c.token:
             self._unindex_token(e)
         e.owner, e.owner_kind = c.agent_id, c.agent_kind
@@ -360,12 +388,14 @@ class Coordinator:
         self._touch(e, out)
         self._dirty.pop(e.hologram_id, None)
         out.append(JournalRow(e.row()))
-        out.append(OwnershipChanged(e.hologram_id, c.agent_id, True, e.version, c.token, e.pose, "granted"))
+        reason = "transferred" if from_agent else "granted"
+        out.append(OwnershipChanged(e.hologram_id, c.agent_id, True, e.version, c.token, e.pose, reason, from_agent))
         out.append(StatesChanged((e.state(),)))
         self._count("grants")
 
     def _free(self, e: _Entry, pose: Pose | None, reason: str, out: list[Effect]) -> None:
         agent = e.owner
+        e.offer_to = ""
         self._unindex_token(e)
         e.owner, e.owner_kind, e.token, e.confirm_by = "", None, "", math.inf
         if pose is not None:
@@ -407,16 +437,9 @@ class Coordinator:
         e = self._rows.get(ev.hologram_id)
         if e is None:
             return self._refuse(ev, "", "unknown_hologram")
-        if ev.token not in self._checked:
-            try:
-                check_token(ev.token)
-            except CoordinatorError:
-                return self._refuse(ev, e.owner, "bad_token")
-            if len(self._checked) >= self.config.gone_memory:
-                del self._checked[next(iter(self._checked))]
-            self._checked[ev.token] = None
-        if ev.token in self._gone:
-            return self._refuse(ev, e.owner, "token_gone")
+        bad = self._token_problem(ev.token)
+        if bad:
+            return self._refuse(ev, e.owner, bad)
         out: list[Effect] = []
         if e.owner:
             if e.owner != ev.agent_id:
@@ -445,6 +468,64 @@ class Coordinator:
         return [
             Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.PENDING, "", "window", 0, ev.token, w.settle_at))
         ]
+
+    def _token_problem(self, token: str) -> str:
+        """Why a claim or an accept naming ``token`` is refused ("" none)."""
+        if token not in self._checked:
+            try:
+                check_token(token)
+            except CoordinatorError:
+                return "bad_token"
+            if len(self._checked) >= self.config.gone_memory:
+                del self._checked[next(iter(self._checked))]
+            self._checked[token] = None
+        if token in self._gone:
+            return "token_gone"
+        return ""
+
+    def _offer(self, ev: Offer, now: float) -> list[Effect]:
+        e = self._rows.get(ev.hologram_id)
+        if e is None:
+            return [Answer(Ack(False, "unknown_hologram"))]
+        if e.owner != ev.agent_id:
+            self._count("offers_refused")
+            held = f"owner {e.owner!r}" if e.owner else "free"
+            return [Answer(Ack(False, f"not_holder ({held})", e.version))]
+        if ev.to_agent == ev.agent_id:
+            self._count("offers_refused")
+            return [Answer(Ack(False, "to_agent: the holder itself", e.version))]
+        if not ev.to_agent:
+            if not e.offer_to:
+                return [Answer(Ack(True, "no_offer", e.version))]
+            e.offer_to = ""
+            self._count("offers_withdrawn")
+            return [Offered(e.hologram_id, e.owner, "", e.version, "withdrawn"), Answer(Ack(True, "", e.version))]
+        e.offer_to = ev.to_agent
+        self._count("offers")
+        return [Offered(e.hologram_id, e.owner, ev.to_agent, e.version), Answer(Ack(True, "", e.version))]
+
+    def _accept(self, ev: Accept, now: float) -> list[Effect]:
+        self._count("accepts")
+        claim = Claim(ev.hologram_id, ev.agent_id, ev.agent_kind, ev.token, ev.stamp)
+        e = self._rows.get(ev.hologram_id)
+        if e is None:
+            return self._refuse(claim, "", "unknown_hologram")
+        bad = self._token_problem(ev.token)
+        if bad:
+            return self._refuse(claim, e.owner, bad)
+        if e.owner == ev.agent_id and e.token == ev.token:  # an accept sent again
+            self._count("accepts_again")
+            return [Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.GRANTED, e.owner, "", e.version, e.token))]
+        if not e.owner or e.offer_to != ev.agent_id:
+            self._count("accepts_refused")
+            return self._refuse(claim, e.owner, "not_offered")
+        out: list[Effect] = []
+        self._grant(e, claim, now, out, from_agent=e.owner)
+        self._count("transfers")
+        out.append(
+            Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.GRANTED, ev.agent_id, "", e.version, ev.token))
+        )
+        return out
 
     def _refuse(self, ev: Claim, owner: str, reason: str) -> list[Effect]:
         self._count("refusals")

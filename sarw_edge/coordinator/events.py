@@ -64,6 +64,29 @@ class Release:
 
 
 @dataclass(frozen=True, slots=True)
+class Offer:
+    """The holder ``agent_id`` offers its hologram to ``to_agent`` (a hand-over);
+    an empty ``to_agent`` withdraws the offer. The hologram stays the holder's
+    until ``to_agent`` accepts."""
+
+    hologram_id: str
+    agent_id: str
+    to_agent: str
+
+
+@dataclass(frozen=True, slots=True)
+class Accept:
+    """``agent_id`` takes the hologram offered to it: ownership passes from the
+    holder in one step (no moment in which the hologram is free)."""
+
+    hologram_id: str
+    agent_id: str
+    agent_kind: AgentKind
+    token: str
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class Move:
     hologram_id: str
     agent_id: str
@@ -92,7 +115,7 @@ class Tick:
     """Time passes: settle claim windows, end unconfirmed leases, flush, keep alive."""
 
 
-Event = Spawn | Remove | Claim | Release | Move | TokenSeen | TokenGone | ModelAdded | Tick
+Event = Spawn | Remove | Claim | Release | Offer | Accept | Move | TokenSeen | TokenGone | ModelAdded | Tick
 
 # --------------------------------------------------------------------------- effects
 
@@ -107,7 +130,7 @@ class ClaimResult(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class ClaimAnswer:
-    """Answer to a :class:`Claim`. ``owner`` is the holder (the winner) when
+    """Answer to a :class:`Claim` (or an :class:`Accept`). ``owner`` is the holder (the winner) when
     refused; ``version`` the hologram's version when granted."""
 
     hologram_id: str
@@ -122,7 +145,7 @@ class ClaimAnswer:
 
 @dataclass(frozen=True, slots=True)
 class Ack:
-    """Answer to a :class:`Spawn`, :class:`Remove` or :class:`Release`."""
+    """Answer to a :class:`Spawn`, :class:`Remove`, :class:`Release` or :class:`Offer`."""
 
     ok: bool
     reason: str = ""
@@ -184,8 +207,9 @@ class StatesChanged:
 @dataclass(frozen=True, slots=True)
 class OwnershipChanged:
     """A grant (``granted``) or a release of ``hologram_id`` by or to ``agent_id``.
-    ``reason`` of a release: ``"released"``, ``"lease_ended"``,
-    ``"lease_unconfirmed"``, ``"removed"``."""
+    ``reason`` of a grant: ``"granted"`` or ``"transferred"`` (an accepted
+    offer: ``from_agent`` held it until now); of a release: ``"released"``,
+    ``"lease_ended"``, ``"lease_unconfirmed"``, ``"removed"``."""
 
     hologram_id: str
     agent_id: str
@@ -193,6 +217,20 @@ class OwnershipChanged:
     version: int
     token: str = ""
     pose: Pose | None = None
+    reason: str = ""
+    from_agent: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class Offered:
+    """The holder offered ``hologram_id`` to ``to_agent`` (``""``: the offer was
+    withdrawn, or ended with ``reason``): a publication. Offers are not
+    journaled: a restarted coordinator has none, and an accept is refused."""
+
+    hologram_id: str
+    agent_id: str
+    to_agent: str
+    version: int
     reason: str = ""
 
 
@@ -219,6 +257,7 @@ Effect = (
     | FlushPoses
     | StatesChanged
     | OwnershipChanged
+    | Offered
     | Spawned
     | KeepAlive
 )

@@ -5,6 +5,8 @@ Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
 
     coord/claim/<id>      queryable  OwnershipClaim   -> OwnershipGrant | OwnershipRefusal
     coord/release/<id>    queryable  OwnershipRelease -> Reply
+    coord/offer/<id>      queryable  OwnershipOffer   -> Reply   (the holder offers it to a named agent)
+    coord/accept/<id>     queryable  OwnershipAccept  -> OwnershipGrant | OwnershipRefusal
     coord/spawn/<id>      queryable  HologramSpawn    -> Reply
     coord/remove/<id>     queryable  HologramRemove   -> Reply
     coord/snapshot        queryable  (none)           -> HologramStates(snapshot=True)
@@ -18,7 +20,7 @@ Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
                                      the whole table (snapshot=True) at keepalive_hz
     hologram/<id>/state   published  the same, one per hologram (per_hologram_state)
     hologram/<id>/model   published  ModelRef (at spawn and at start)
-    coord/ownership/<id>  published  OwnershipGrant, OwnershipRelease (lease ends too)
+    coord/ownership/<id>  published  OwnershipGrant, OwnershipRelease (lease ends too), OwnershipOffer
 
 **Claims** are request and reply. A claim for a held hologram is refused at
 once, naming the owner; a claim for a free one joins its claim window and is
@@ -29,6 +31,14 @@ journaled): the winner gets its ``OwnershipGrant``, every other candidate an
 ``hold_claims_ms`` after its close is answered ``OwnershipRefusal`` with
 ``reason="pending"`` and no owner; a claim sent again then gets the decision
 (:class:`sarw_edge.manipulation.ClaimClient` handles every case).
+
+**Hand-over**: the holder offers a hologram to a named agent on
+``coord/offer/<id>`` (``to_agent`` empty withdraws); the offer is published on
+``coord/ownership/<id>``. The named agent accepts on ``coord/accept/<id>`` and
+ownership passes to it at once (the grant is published with the new holder;
+the old holder's :class:`~sarw_edge.manipulation.ClaimClient` reads it as
+TRANSFERRED). Until then the hologram stays the holder's: no third agent can
+claim it (:mod:`sarw_edge.coordinator.core`).
 
 **Models**: list files or game model names in ``models`` (stored at start),
 or send a ``ModelBlob`` to ``coord/upload/<hash>`` (the hash is checked and
@@ -53,6 +63,7 @@ from dataclasses import dataclass, field
 
 from sarw_edge.bus.base import Deferred, Replies
 from sarw_edge.coordinator import (
+    Accept,
     Ack,
     Answer,
     Claim,
@@ -63,6 +74,8 @@ from sarw_edge.coordinator import (
     Effect,
     KeepAlive,
     ModelAdded,
+    Offer,
+    Offered,
     OwnershipChanged,
     Release,
     Remove,
@@ -91,8 +104,10 @@ from sarw_edge.protocol.frames import (
     HologramStates,
     ModelBlob,
     ModelRef,
+    OwnershipAccept,
     OwnershipClaim,
     OwnershipGrant,
+    OwnershipOffer,
     OwnershipRefusal,
     OwnershipRelease,
     Pose,
@@ -213,6 +228,8 @@ class CoordinatorNode(Node[CoordinatorParams]):
         q = self._guarded
         self.queryable(self.pattern("coord.claim"), q(self._on_claim))
         self.queryable(self.pattern("coord.release"), q(self._on_release))
+        self.queryable(self.pattern("coord.offer"), q(self._on_offer))
+        self.queryable(self.pattern("coord.accept"), q(self._on_accept))
         self.queryable(self.pattern("coord.spawn"), q(self._on_spawn))
         self.queryable(self.pattern("coord.remove"), q(self._on_remove))
         self.queryable(self.pattern("coord.snapshot"), q(self._on_snapshot))
@@ -268,6 +285,11 @@ class CoordinatorNode(Node[CoordinatorParams]):
                 self._publish_ownership(e)
                 if e.granted:
                     self._answer_held(e)
+            elif isinstance(e, Offered):
+                self.publish(
+                    self.key("coord.ownership", hologram_id=e.hologram_id),
+                    OwnershipOffer(self.header(stream="ownership"), e.hologram_id, e.agent_id, e.to_agent, e.reason),
+                )
             elif isinstance(e, Spawned):
                 self._publish_model_ref(e.hologram_id, e.model_hash)
             elif isinstance(e, KeepAlive):
@@ -441,10 +463,26 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self._expect(frame, OwnershipClaim, key)
         assert isinstance(frame, OwnershipClaim)
         ev = Claim(frame.hologram_id, frame.agent_id, frame.agent_kind, frame.token, frame.header.stamp, frame.priority)
-        ans = self._run(self.core.handle(ev, self.clock.now()))
+        return self._claim_reply(self.core.handle(ev, self.clock.now()), "coord.claim", frame.hologram_id)
+
+    def _on_accept(self, key: str, frame: Frame | None) -> Replies | Deferred:
+        self._expect(frame, OwnershipAccept, key)
+        assert isinstance(frame, OwnershipAccept)
+        ev = Accept(frame.hologram_id, frame.agent_id, frame.agent_kind, frame.token, frame.header.stamp)
+        return self._claim_reply(self.core.handle(ev, self.clock.now()), "coord.accept", frame.hologram_id)
+
+    def _on_offer(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, OwnershipOffer, key)
+        assert isinstance(frame, OwnershipOffer)
+        ev = Offer(frame.hologram_id, frame.agent_id, frame.to_agent)
+        return self._ack(key, _reply(self._run(self.core.handle(ev, self.clock.now()))))
+
+    def _claim_reply(self, effects: list[Effect], stream: str, hologram_id: str) -> Replies | Deferred:
+        """Run a claim's (or an accept's) effects; its reply (deferred while its window is open)."""
+        ans = self._run(effects)
         if not isinstance(ans, ClaimAnswer):
             raise SarwError(f"coordinator: expected a claim answer, got {ans!r}")
-        rkey = self.key("coord.claim", hologram_id=frame.hologram_id)
+        rkey = self.key(stream, hologram_id=hologram_id)
         header = self.header(stream="claims")
         out: Frame
         if ans.result is ClaimResult.GRANTED:

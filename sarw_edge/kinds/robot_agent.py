@@ -28,8 +28,23 @@ Decision, at ``rate_hz``:
 5. When :class:`~sarw_edge.manipulation.GroundRule` fires (floor circles of
    the spheres, enlarged 20%), stop, claim (ClaimLink, agent kind robot); on
    the grant, carry it (:class:`~sarw_edge.manipulation.Carry`: on top of the
-   robot at ``carry_height``, ``HologramMove`` at ``move_hz``) to the table,
-   put it on a free spot of the table and release it.
+   robot at ``carry_height``, ``HologramMove`` at ``move_hz``) to where
+   ``delivery`` says:
+
+   * ``handover`` (default; the paper's robot "carries holograms ... to the
+     human agent"): drive to the nearest human (their eye in the VPT frames)
+     until within ``handover_range_m``, offer it to them through the
+     coordinator and wait until they accept (TRANSFERRED: theirs now). Not
+     taken within ``handover_timeout_s``: withdraw, and deliver to the table;
+   * ``table``: put it on a free spot of the table and release it.
+
+Motion as the navigation stack runs it (the robot's traits,
+:mod:`sarw_edge.sim.traits`): a new path reaches the base ``plan_delay_s``
+after the decision; the path is replanned every ``replan_s``; before a pick,
+an offer or a drop the robot stops, turns to face its target within
+``yaw_tolerance`` (``inf``: no turn) and waits ``pick_dwell_s`` /
+``drop_dwell_s``. With ``avoid_bodies`` the planner keeps the humans' bodies
+(``human_radius``) and the other robots' out of its paths.
 
 The occupancy grid comes from ``map_source``: ``map`` (default: the real
 surfaces of ``map``, a scenario name or file standing for the robot's
@@ -81,9 +96,20 @@ FloatArray = NDArray[np.float64]
 class Phase(StrEnum):
     IDLE = "idle"
     GOTO = "goto"
+    #: stopped by a hologram: turning to it, waiting the pick's dwell
+    SETTLE = "settle"
     CLAIMING = "claiming"
     CARRY = "carry"
+    #: carrying to a human for a hand-over
+    DELIVER = "deliver"
+    #: offered to the human, waiting for them to take it
+    OFFERING = "offering"
     RELEASING = "releasing"
+
+
+class Delivery(StrEnum):
+    HANDOVER = "handover"
+    TABLE = "table"
 
 
 @dataclass(frozen=True)
@@ -95,7 +121,9 @@ class RobotAgentParams:
     robot_id: str = "r1"
     map: str = "paper-1h1r"
     rate_hz: float = 5.0
-    rule: TaskPriority = TaskPriority.OCCLUDED_THEN_COST
+    rule: TaskPriority = TaskPriority.HARDEST_NEAREST
+    #: the cost from which a hologram is costly for the humans (rule hardest-nearest)
+    costly: float = 0.5
     planner: str = "astar"
     grid_resolution: float = 0.1
     robot_radius: float = 0.177
@@ -116,6 +144,20 @@ class RobotAgentParams:
     map_source: str = "map"
     #: the drop table ``[cx, cy, sx, sy, height, yaw_deg]``; empty: the map's
     table: list[float] = field(default_factory=list)
+    delivery: Delivery = Delivery.HANDOVER
+    #: the personal-distance zone (Hall 1966: 0.46-1.2 m): close enough for the
+    #: human to step up and take it; a modelling choice
+    handover_range_m: float = 1.0
+    #: modelling choice: how long an offer stands before the robot takes it to the table
+    handover_timeout_s: float = 60.0
+    plan_delay_s: float = 0.0
+    yaw_tolerance: float = math.inf
+    pick_dwell_s: float = 0.0
+    drop_dwell_s: float = 0.0
+    #: how near the table spot counts as arrived (metres, the base's goal tolerance and the pose's error)
+    arrive_m: float = 0.15
+    avoid_bodies: bool = True
+    human_radius: float = 0.25
 
 
 class RobotAgent(Node[RobotAgentParams]):
@@ -170,6 +212,15 @@ class RobotAgent(Node[RobotAgentParams]):
         self.path_sent_at = -math.inf
         self.refused: dict[str, float] = {}
         self.decisions: list[tuple[float, str, str]] = []
+        self.humans: dict[str, tuple[float, float]] = {}
+        self.speed = (0.0, 0.0)
+        self.recipient = ""
+        self.offered_at = math.inf
+        self._goal_ref: tuple[float, float] = (math.inf, math.inf)
+        self._settled_at: float | None = None
+        self._pending_cmd: tuple[float, RobotCommand] | None = None
+        #: no stop, no turn, no dwell: the claim goes out the moment the rule fires
+        self.instant = p.pick_dwell_s <= 0 and p.drop_dwell_s <= 0 and not math.isfinite(p.yaw_tolerance)
         self.subscribe(self.pattern("human.vpt.objects"), VptObjects, self.on_vpt)
         self.subscribe(self.pattern("robot.pose"), RobotPose, self.on_pose, latest=True)
         self.subscribe(self.pattern("robot.cmd"), RobotCommand, self.on_cmd)
@@ -181,11 +232,13 @@ class RobotAgent(Node[RobotAgentParams]):
 
     def on_vpt(self, key: str, frame: VptObjects) -> None:
         self.views[frame.human_id] = (self.clock.now(), list(frame.objects))
+        self.humans[frame.human_id] = (frame.eye[0], frame.eye[1])
 
     def on_pose(self, key: str, frame: RobotPose) -> None:
         self.robots[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
         if frame.robot_id == self.params.robot_id:
             self.pose = matrix_from_pose_msg(frame.pose)
+            self.speed = (frame.linear[0], frame.angular[2])
 
     def on_alignment(self, key: str, frame: Alignment) -> None:
         self.alignments[frame.human_id] = matrix_from_pose_msg(frame.transform)
@@ -242,9 +295,8 @@ class RobotAgent(Node[RobotAgentParams]):
             and hid == self.carry.hologram_id
         ):
             self.carry.granted()
-            self.phase = Phase.CARRY
             self.decisions.append((now, "carry", hid))
-            self._go_to_table(now)
+            self._deliver(now)
         elif view.status is ClaimStatus.REFUSED:
             if self.carry.state is CarryState.CLAIMING and hid == self.carry.hologram_id:
                 self.carry.refused()
@@ -256,6 +308,11 @@ class RobotAgent(Node[RobotAgentParams]):
             self.decisions.append((now, "released", hid))
             self.count("delivered")
             self._idle()
+        elif view.status is ClaimStatus.TRANSFERRED and hid == self.carry.hologram_id:
+            self.carry.lost()  # the human has it now
+            self.decisions.append((now, "handed_over", hid))
+            self.count("handed_over")
+            self._idle()
         elif view.status is ClaimStatus.LOST:
             self.carry.lost()
             self._idle()
@@ -264,6 +321,9 @@ class RobotAgent(Node[RobotAgentParams]):
         self.phase = Phase.IDLE
         self.target = ""
         self.target_xy = None
+        self.recipient = ""
+        self.offered_at = math.inf
+        self._settled_at = None
 
     # ------------------------------------------------------------------ geometry
 
@@ -287,26 +347,40 @@ class RobotAgent(Node[RobotAgentParams]):
     def _send_path(self, waypoints: FloatArray, goal_id: str, now: float) -> None:
         rid = self.params.robot_id
         path = [(float(x), float(y), 0.0) for x, y in waypoints]
-        self.publish(
-            self.key("robot.cmd", robot_id=rid),
-            RobotCommand(
-                self.header("map", stamp=now, stream="cmd"), rid, path, self.params.max_speed, goal_id=goal_id
-            ),
+        cmd = RobotCommand(
+            self.header("map", stamp=now, stream="cmd"), rid, path, self.params.max_speed, goal_id=goal_id
         )
         self.path_sent_at = now
+        if self.params.plan_delay_s > 0:
+            # the navigation stack's latency: the base gets the plan at its controller's next cycle
+            self._pending_cmd = (now + self.params.plan_delay_s, cmd)
+            return
+        self.publish(self.key("robot.cmd", robot_id=rid), cmd)
 
-    def _stop(self, now: float, goal_id: str = "") -> None:
+    def _stop(self, now: float, goal_id: str = "", angular: float = 0.0) -> None:
         rid = self.params.robot_id
+        self._pending_cmd = None
         self.publish(
             self.key("robot.cmd", robot_id=rid),
-            RobotCommand(self.header("map", stamp=now, stream="cmd"), rid, [], goal_id=goal_id),
+            RobotCommand(self.header("map", stamp=now, stream="cmd"), rid, [], angular=angular, goal_id=goal_id),
         )
+
+    def _planning_grid(self) -> OccupancyGrid:
+        """The map's grid, with the humans' and the other robots' bodies when avoiding them."""
+        assert self.grid is not None
+        p = self.params
+        if not p.avoid_bodies:
+            return self.grid
+        r = p.robot_radius + p.inflation_margin
+        discs = [(x, y, p.human_radius + r) for x, y in self.humans.values()]
+        discs += [(x, y, p.robot_radius + r) for rid, (x, y) in self.robots.items() if rid != p.robot_id]
+        return self.grid.with_discs(discs)
 
     def _plan_to(self, goal: tuple[float, float], goal_id: str, now: float) -> bool:
         assert self.pose is not None and self.grid is not None
         start = (float(self.pose[0, 3]), float(self.pose[1, 3]))
         try:
-            path = self.planner.plan(self.grid, start, goal)
+            path = self.planner.plan(self._planning_grid(), start, goal)
         except PlanningError:
             self.count("no_path")
             return False
@@ -321,7 +395,7 @@ class RobotAgent(Node[RobotAgentParams]):
         c, r = sph
         centre = self.table.matrix(hid) @ np.append(c, 1.0)
         reach = (1.0 + self.rule.enlarge) * (self.rule.radius + r) - self.params.reach_margin
-        cells = self.grid.free_cells_within(float(centre[0]), float(centre[1]), reach)
+        cells = self._planning_grid().free_cells_within(float(centre[0]), float(centre[1]), reach)
         if len(cells) == 0:
             return None
         k = int(np.argmin(np.hypot(cells[:, 0] - self.pose[0, 3], cells[:, 1] - self.pose[1, 3])))
@@ -354,6 +428,83 @@ class RobotAgent(Node[RobotAgentParams]):
         if not self._plan_to(self.target_xy, self.carry.hologram_id, now):
             self._send_path(np.array([self.target_xy]), self.carry.hologram_id, now)
 
+    def _deliver(self, now: float) -> None:
+        """Carry the granted hologram on: to the nearest human (hand-over), else to the table."""
+        self._settled_at = None
+        if self.params.delivery is Delivery.HANDOVER and self.humans and self.pose is not None:
+            xy = (float(self.pose[0, 3]), float(self.pose[1, 3]))
+            self.recipient = min(self.humans, key=lambda h: (math.dist(self.humans[h], xy), h))
+            self.phase = Phase.DELIVER
+            self._go_to_human(now)
+            return
+        self.phase = Phase.CARRY
+        self._go_to_table(now)
+
+    def _go_to_human(self, now: float) -> None:
+        """A free spot within the hand-over range of the recipient, nearest the robot."""
+        assert self.pose is not None
+        hx, hy = self.humans[self.recipient]
+        cells = self._planning_grid().free_cells_within(hx, hy, self.params.handover_range_m - 0.1)
+        if len(cells) == 0:
+            return  # nowhere to stand by them now: try again at the next replan
+        k = int(np.argmin(np.hypot(cells[:, 0] - self.pose[0, 3], cells[:, 1] - self.pose[1, 3])))
+        self.target_xy = (float(cells[k, 0]), float(cells[k, 1]))
+        self._goal_ref = (hx, hy)
+        self._plan_to(self.target_xy, self.carry.hologram_id, now)
+
+    def _settled(self, now: float, face: tuple[float, float] | None, dwell: float) -> bool:
+        """Stop, turn to face ``face`` within ``yaw_tolerance``, wait ``dwell``:
+        True once done (call every tick until then)."""
+        assert self.pose is not None
+        p = self.params
+        if face is not None and math.isfinite(p.yaw_tolerance):
+            yaw = math.atan2(self.pose[1, 0], self.pose[0, 0])
+            err = (math.atan2(face[1] - self.pose[1, 3], face[0] - self.pose[0, 3]) - yaw + math.pi) % (
+                2 * math.pi
+            ) - math.pi
+            if abs(err) > p.yaw_tolerance:
+                self._stop(now, angular=max(-math.pi, min(math.pi, 2.0 * err)))  # the base clips it to its limits
+                self._settled_at = None
+                return False
+        if self._settled_at is None:
+            self._stop(now)
+            self._settled_at = now
+        if abs(self.speed[0]) > 0.02 or abs(self.speed[1]) > 0.05:
+            self._settled_at = now  # still braking or turning: the dwell starts at rest
+            return False
+        return now - self._settled_at >= dwell
+
+    def _hand_over(self, now: float) -> None:
+        """DELIVER: drive to the recipient; by them, stop, face them, offer. OFFERING:
+        stay by them until they take it (TRANSFERRED), or give up after the timeout."""
+        assert self.pose is not None
+        p = self.params
+        hid = self.carry.hologram_id
+        me = (float(self.pose[0, 3]), float(self.pose[1, 3]))
+        there = self.humans.get(self.recipient)
+        if there is None:
+            return
+        d = math.dist(me, there)
+        if self.phase is Phase.OFFERING and now - self.offered_at > p.handover_timeout_s:
+            self.claims.withdraw(hid)
+            self.count("handovers_timed_out")
+            self.decisions.append((now, "offer_withdrawn", hid))
+            self.phase = Phase.CARRY
+            self._settled_at = None
+            self._go_to_table(now)
+            return
+        if d <= p.handover_range_m:
+            if self.phase is Phase.DELIVER and self._settled(now, there, p.drop_dwell_s):
+                self.phase = Phase.OFFERING
+                self.offered_at = now
+                self.claims.offer(hid, self.recipient)
+                self.decisions.append((now, "offer", hid))
+                self.count("offers")
+            return
+        self._settled_at = None
+        if self.target_xy is None or math.dist(self._goal_ref, there) > 0.5 or now - self.path_sent_at > p.replan_s:
+            self._go_to_human(now)
+
     # ------------------------------------------------------------------ decisions
 
     def candidates(self, now: float) -> list[Candidate]:
@@ -380,7 +531,7 @@ class RobotAgent(Node[RobotAgentParams]):
             return None
         me = self.params.robot_id
         xy = (float(self.pose[0, 3]), float(self.pose[1, 3]))
-        ranked = rank_targets(self.candidates(now), self.params.rule, xy)
+        ranked = rank_targets(self.candidates(now), self.params.rule, xy, self.params.costly)
         robots = dict(self.robots)
         robots[me] = xy
         current = {r: g for r, g in self.goals.items() if g and r in robots}
@@ -390,6 +541,9 @@ class RobotAgent(Node[RobotAgentParams]):
 
     def tick(self, now: float) -> None:
         self.claims.tick(now)
+        if self._pending_cmd is not None and now + 1e-9 >= self._pending_cmd[0]:
+            self.publish(self.key("robot.cmd", robot_id=self.params.robot_id), self._pending_cmd[1])
+            self._pending_cmd = None
         if self.pose is None or not self.active or self.grid is None:
             return
         if self.carry.state is CarryState.CARRYING:
@@ -402,14 +556,21 @@ class RobotAgent(Node[RobotAgentParams]):
                 )
         if self.phase is Phase.IDLE or self.phase is Phase.GOTO:
             self._pursue(now)
+        elif self.phase is Phase.SETTLE:
+            self._settle_pick(now)
+        elif self.phase is Phase.DELIVER or self.phase is Phase.OFFERING:
+            self._hand_over(now)
         elif self.phase is Phase.CARRY:
             assert self.target_xy is not None
             d = math.hypot(self.pose[0, 3] - self.target_xy[0], self.pose[1, 3] - self.target_xy[1])
-            if d < 0.15:
-                self._stop(now)
-                place = self.carry.put_down(place=self._table_spot(self.carry.hologram_id))
-                self.phase = Phase.RELEASING
-                self.claims.release(self.carry.hologram_id, place)
+            if d < self.params.arrive_m:
+                t = self.drop.center
+                if self.instant or self._settled(now, (t[0], t[1]), self.params.drop_dwell_s):
+                    if self.instant:
+                        self._stop(now)
+                    place = self.carry.put_down(place=self._table_spot(self.carry.hologram_id))
+                    self.phase = Phase.RELEASING
+                    self.claims.release(self.carry.hologram_id, place)
             elif now - self.path_sent_at > self.params.replan_s * 3:
                 self._go_to_table(now)
 
@@ -427,12 +588,13 @@ class RobotAgent(Node[RobotAgentParams]):
             self.decisions.append((now, "target", hid))
         assert self.pose is not None
         if self._reachable(hid):
-            self._stop(now, hid)
-            T_top = self.pose @ matrix_from_yaw(0.0, (0.0, 0.0, self.params.carry_height))
-            self.carry.start(hid, self.pose, T_top)
-            self.phase = Phase.CLAIMING
-            self.claims.claim(hid)
-            self.count("claims")
+            if self.instant:
+                self._stop(now, hid)
+                self._claim(hid)
+            else:
+                self.phase = Phase.SETTLE
+                self._settled_at = None
+                self._settle_pick(now)
             return
         goal = self._approach(hid)
         if goal is None:
@@ -445,6 +607,26 @@ class RobotAgent(Node[RobotAgentParams]):
             if not self._plan_to(goal, hid, now):
                 self.refused[hid] = now
                 self._idle()
+
+    def _claim(self, hid: str) -> None:
+        assert self.pose is not None
+        T_top = self.pose @ matrix_from_yaw(0.0, (0.0, 0.0, self.params.carry_height))
+        self.carry.start(hid, self.pose, T_top)
+        self.phase = Phase.CLAIMING
+        self.claims.claim(hid)
+        self.count("claims")
+
+    def _settle_pick(self, now: float) -> None:
+        """By the target: stop, face it, dwell, then claim (back to pursuing when it went)."""
+        hid = self.target
+        s = self.table.states.get(hid)
+        if s is None or s.owner not in ("", self.params.robot_id) or not self._reachable(hid):
+            self.phase = Phase.GOTO
+            self._settled_at = None
+            return
+        p = self.table.position(hid)
+        if self._settled(now, (float(p[0]), float(p[1])), self.params.pick_dwell_s):
+            self._claim(hid)
 
     def health_counters(self) -> dict[str, float]:
         return {"phase_carry": float(self.phase is Phase.CARRY)}

@@ -11,6 +11,12 @@ robot's VPT output) and acts through the coordinator like a headset app:
 * claims (``OwnershipClaim``, agent kind human) through
   :class:`~sarw_edge.manipulation.ClaimLink`, publishes ``HologramMove`` while
   it holds a hologram, and releases it on the table;
+* takes what a robot hands over: a hologram offered to it (``coord/ownership``
+  offer events, as a headset shows them) is accepted through the coordinator
+  once the human stands by the robot (``accept_offers``);
+* with ``avoid_bodies``, keeps clear of the other humans' bodies (their
+  ``sim/human/*/truth``) and the robots' (``sim/robot/*/truth``): the body radii
+  plus a margin for how far the other moved since it was seen;
 * stops acting when the referee's ``game/events`` says ``end``.
 
 Its :class:`~sarw_edge.sim.traits.HumanTraits` are drawn from the node's seed
@@ -29,9 +35,10 @@ from sarw_edge.geometry import pose_msg_from_matrix
 from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
 from sarw_edge.node.base import Node
-from sarw_edge.protocol.frames import AgentKind, GameEvent, HeadPose, HologramMove
+from sarw_edge.protocol.frames import AgentKind, GameEvent, HeadPose, HologramMove, RobotPose
+from sarw_edge.sim.bodies import Body
 from sarw_edge.sim.eyes import Eyes
-from sarw_edge.sim.human import ClaimIntent, HoloView, HumanAgent, MoveIntent, ReleaseIntent
+from sarw_edge.sim.human import AcceptIntent, ClaimIntent, HoloView, HumanAgent, MoveIntent, ReleaseIntent
 from sarw_edge.sim.traits import HumanTraits, sample_traits
 from sarw_edge.vpt.fov import Headset, fov_of
 from sarw_edge.workspace.scenario import load_scenario
@@ -49,6 +56,13 @@ class SimHumanParams:
     randomize: bool = True
     headset: Headset = Headset.HOLOLENS1
     eyes_resolution: float = 0.25
+    accept_offers: bool = True
+    avoid_bodies: bool = True
+    robot_radius: float = 0.177
+    #: a robot drives at most 0.7 m/s and reports its pose at 5 Hz: 0.14 m
+    robot_margin: float = 0.15
+    #: another human walks up to 1.6 m/s, seen at 5 Hz: 0.32 m
+    human_margin: float = 0.35
 
 
 class SimHuman(Node[SimHumanParams]):
@@ -72,6 +86,13 @@ class SimHuman(Node[SimHumanParams]):
         self.table.attach(self)
         self.claims = ClaimLink(self, AgentKind.HUMAN, agent_id=p.human_id, on_change=self.on_claim)
         self.subscribe(self.pattern("game.events"), GameEvent, self.on_game)
+        self.robots: dict[str, tuple[float, float]] = {}
+        self.others: dict[str, tuple[float, float]] = {}
+        if p.accept_offers or p.avoid_bodies:
+            # where the robot really is (the human sees it), not where it thinks it is
+            self.subscribe(self.pattern("sim.robot"), RobotPose, self.on_robot, latest=True)
+        if p.avoid_bodies:
+            self.subscribe(self.pattern("sim.human"), HeadPose, self.on_other, latest=True)
         self.game_over = False
         self.started = False
         self.tick_hz = p.rate_hz
@@ -81,6 +102,20 @@ class SimHuman(Node[SimHumanParams]):
             self.game_over = True
         elif ev.kind == "start":
             self.started = True
+
+    def on_robot(self, key: str, frame: RobotPose) -> None:
+        self.robots[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
+
+    def on_other(self, key: str, frame: HeadPose) -> None:
+        if frame.human_id != self.params.human_id:
+            self.others[frame.human_id] = (frame.pose.position[0], frame.pose.position[1])
+
+    def _bodies(self) -> list[Body]:
+        p = self.params
+        r = self.traits.body_radius
+        out = [Body(rid, x, y, r + p.robot_radius + p.robot_margin) for rid, (x, y) in self.robots.items()]
+        out += [Body(hid, x, y, 2 * r + p.human_margin) for hid, (x, y) in self.others.items()]
+        return out
 
     def _view(self) -> dict[str, HoloView]:
         return {hid: HoloView(self.table.matrix(hid), s.owner) for hid, s in self.table.states.items()}
@@ -111,6 +146,12 @@ class SimHuman(Node[SimHumanParams]):
         )
         if not self.started or not self.table.states:
             return
+        p = self.params
+        if p.avoid_bodies:
+            self.agent.bodies = self._bodies()
+        if p.accept_offers:
+            self.agent.offers = self.claims.offers()
+            self.agent.robots = dict(self.robots)
         for intent in self.agent.step(now, self._view(), self.game_over):
             if isinstance(intent, ClaimIntent):
                 self.claims.claim(intent.hologram_id)
@@ -125,6 +166,9 @@ class SimHuman(Node[SimHumanParams]):
                             pose_msg_from_matrix(intent.T_map_hologram),
                         ),
                     )
+            elif isinstance(intent, AcceptIntent):
+                self.claims.accept(intent.hologram_id)
+                self.count("accepts")
             elif isinstance(intent, ReleaseIntent):
                 self.claims.release(intent.hologram_id, pose_msg_from_matrix(intent.T_map_hologram))
                 self.count("releases")

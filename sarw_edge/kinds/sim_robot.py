@@ -16,6 +16,20 @@ real drivers and localiser would.
   ``keypoints`` (BodyKeypoints, eyes/nose/neck in the camera frame, noise
   ``keypoint_noise_m``) for each simulated human whose head it sees.
 
+The base runs at the limits of the params (``max_linear``, ``max_angular_deg``,
+``linear_accel``, ``angular_accel``, ``goal_tolerance``: the robot's traits,
+:mod:`sarw_edge.sim.traits`). The published pose is what a localiser in a
+prebuilt map gives: the truth plus a slowly varying error (an
+Ornstein-Uhlenbeck process with standard deviation ``loc_error_m`` per axis and
+``loc_yaw_deg``, correlation time ``loc_tau_s``). With ``avoid_bodies`` the
+base never drives closer to another body than its clearance (the radii plus
+``human_margin`` to a human, ``robot_margin`` to a robot): it slows so that it
+can still stop short of a body ahead (a bumper and a costmap in one); the
+humans' bodies are their true positions (``sim/human/*/truth``), the other
+robots' their true ones (``sim/robot/*/truth``, RobotPose at ``pose_hz``,
+which every simulated robot publishes). ``motion`` records ``(t, x, y, yaw, v, w)`` of
+the true base at every step.
+
 Every rate comes from the device file.
 """
 
@@ -41,6 +55,7 @@ from sarw_edge.protocol.frames import (
     Transforms,
 )
 from sarw_edge.sim.base import BaseLimits, DiffDriveBase
+from sarw_edge.sim.bodies import Body, free_run
 from sarw_edge.sim.camera import CameraModel, detect_heads, render
 from sarw_edge.vpt.raycast import make_caster
 from sarw_edge.workspace.scenario import load_scenario
@@ -67,6 +82,19 @@ class SimRobotParams:
     start: list[float] = field(default_factory=list)
     max_linear: float = 0.7
     max_angular_deg: float = 180.0
+    linear_accel: float = 1.0
+    angular_accel: float = 2.0
+    goal_tolerance: float = 0.05
+    loc_error_m: float = 0.0
+    loc_yaw_deg: float = 0.0
+    loc_tau_s: float = 2.0
+    avoid_bodies: bool = False
+    radius: float = 0.177
+    human_radius: float = 0.25
+    #: a human walks up to 1.6 m/s and is seen at 5 Hz: 0.32 m between sightings
+    human_margin: float = 0.35
+    #: another robot drives at most 0.7 m/s and reports at 5 Hz: 0.14 m
+    robot_margin: float = 0.15
 
 
 class SimRobot(Node[SimRobotParams]):
@@ -91,7 +119,16 @@ class SimRobot(Node[SimRobotParams]):
                     f"robot_id: {p.robot_id!r} is not a robot of scenario {p.scenario!r}", field="robot_id"
                 )
             x, y, yaw = spec.start[0], spec.start[1], spec.yaw_deg
-        limits = BaseLimits(max_linear=p.max_linear, max_angular=math.radians(p.max_angular_deg))
+        if p.loc_tau_s <= 0:
+            raise ConfigError(f"loc_tau_s: expected > 0, got {p.loc_tau_s}", field="loc_tau_s")
+        limits = BaseLimits(
+            max_linear=p.max_linear,
+            max_angular=math.radians(p.max_angular_deg),
+            linear_accel=p.linear_accel,
+            angular_accel=p.angular_accel,
+            radius=p.radius,
+            goal_tolerance=p.goal_tolerance,
+        )
         self.base = DiffDriveBase(x, y, math.radians(yaw), limits)
         m = p.camera_mount
         self.T_base_cam = camera_mount(m[:3], m[3], m[4], m[5])
@@ -105,8 +142,13 @@ class SimRobot(Node[SimRobotParams]):
         self._due = {"pose": now, "camera": now, "keypoints": now, "static": now}
         self._last = now
         self.trace: list[tuple[float, float, float]] = []
+        self.motion: list[tuple[float, float, float, float, float, float]] = []
+        self.loc_err = np.zeros(3)  # x, y, yaw of the localiser's error
+        self.others: dict[str, tuple[float, float]] = {}
         self.subscribe(self.key("robot.cmd", robot_id=p.robot_id), RobotCommand, self.on_cmd)
         self.subscribe(self.pattern("sim.human"), HeadPose, self.on_head)
+        if p.avoid_bodies:
+            self.subscribe(self.pattern("sim.robot"), RobotPose, self.on_other, latest=True)
         self.tick_hz = p.rate_hz
 
     def on_cmd(self, key: str, cmd: RobotCommand) -> None:
@@ -118,6 +160,35 @@ class SimRobot(Node[SimRobotParams]):
 
     def on_head(self, key: str, frame: HeadPose) -> None:
         self.heads[frame.human_id] = matrix_from_pose_msg(frame.pose)
+
+    def on_other(self, key: str, frame: RobotPose) -> None:
+        if frame.robot_id != self.params.robot_id:
+            self.others[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
+
+    def bodies(self) -> list[Body]:
+        p = self.params
+        out = [
+            Body(hid, float(T[0, 3]), float(T[1, 3]), p.radius + p.human_radius + p.human_margin)
+            for hid, T in self.heads.items()
+        ]
+        out += [Body(rid, x, y, 2 * p.radius + p.robot_margin) for rid, (x, y) in self.others.items()]
+        return out
+
+    def _cap_speed(self) -> None:
+        """Slow so as to stop short of the nearest body ahead (within the accel limit)."""
+        b = self.base
+        heading = b.yaw if b.v >= 0 else b.yaw + math.pi
+        run = free_run(b.x, b.y, heading, self.bodies())
+        b.speed_cap = math.sqrt(2.0 * b.limits.linear_accel * run) if math.isfinite(run) else math.inf
+
+    def _localise(self, dt: float) -> None:
+        """Advance the localiser's error (Ornstein-Uhlenbeck, stationary std as params)."""
+        p = self.params
+        if dt <= 0 or (p.loc_error_m <= 0 and p.loc_yaw_deg <= 0):
+            return
+        a = math.exp(-dt / p.loc_tau_s)
+        sd = np.array([p.loc_error_m, p.loc_error_m, math.radians(p.loc_yaw_deg)])
+        self.loc_err = a * self.loc_err + sd * math.sqrt(1.0 - a * a) * self.rng.standard_normal(3)
 
     def T_map_base(self) -> np.ndarray:
         b = self.base
@@ -131,16 +202,34 @@ class SimRobot(Node[SimRobotParams]):
 
     def tick(self, now: float) -> None:
         p = self.params
-        self.base.step(now - self._last)
+        dt = now - self._last
+        if p.avoid_bodies:
+            self._cap_speed()
+        self.base.step(dt)
+        self._localise(dt)
         self._last = now
+        b = self.base
+        self.motion.append((now, b.x, b.y, b.yaw, b.v, b.w))
         T = self.T_map_base()
         rid = p.robot_id
         if self._every("pose", p.pose_hz, now):
             Tm = T.copy()
+            if p.loc_error_m > 0 or p.loc_yaw_deg > 0:
+                e = self.loc_err
+                Tm = matrix_from_yaw(b.yaw + float(e[2]), (b.x + float(e[0]), b.y + float(e[1]), 0.0))
             if p.pose_noise_m > 0:
                 Tm[:2, 3] += self.rng.normal(0.0, p.pose_noise_m, 2)
             self.trace.append((now, self.base.x, self.base.y))
-            b = self.base
+            self.publish(
+                self.key("sim.robot", robot_id=rid),
+                RobotPose(
+                    self.header("map", stamp=now, stream="truth"),
+                    rid,
+                    pose_msg_from_matrix(T),
+                    (b.v, 0.0, 0.0),
+                    (0.0, 0.0, b.w),
+                ),
+            )
             self.publish(
                 self.key("robot.pose", robot_id=rid),
                 RobotPose(

@@ -18,6 +18,16 @@ answered ``"pending"`` (a window that did not settle in time, an older
 coordinator), is sent again every ``retry_s`` and given up after
 ``timeout_s`` (status REFUSED, reason ``"timeout"``). A release of our
 hologram by the coordinator (lease ended, removed) makes it LOST.
+
+**Hand-over** (an atomic transfer in the coordinator)::
+
+    out = client.offer("h1", "alice", now)     # the holder: OFFERED (still ours)
+    # alice's client: client.offers() == {"h1": "robot1"} once the offer event arrived
+    out = client.accept("h1", now)             # alice: PENDING -> GRANTED
+    # robot1's client reads alice's grant: TRANSFERRED
+
+``withdraw`` takes an offer back (GRANTED again). An accept is answered at
+once; one left unanswered is sent again like a claim.
 """
 
 from __future__ import annotations
@@ -30,8 +40,10 @@ from sarw_edge.protocol.frames import (
     AgentKind,
     Frame,
     Header,
+    OwnershipAccept,
     OwnershipClaim,
     OwnershipGrant,
+    OwnershipOffer,
     OwnershipRefusal,
     OwnershipRelease,
     Pose,
@@ -48,6 +60,10 @@ class ClaimStatus(StrEnum):
     RELEASED = "released"
     #: the coordinator released it (our lease ended, or it was removed)
     LOST = "lost"
+    #: ours, offered to ``offered_to`` (sending or standing)
+    OFFERED = "offered"
+    #: the agent we offered it to accepted it: it is theirs now
+    TRANSFERRED = "transferred"
 
 
 @dataclass(frozen=True)
@@ -61,6 +77,7 @@ class ClaimView:
     reason: str = ""
     version: int = 0
     since: float = 0.0
+    offered_to: str = ""
 
 
 @dataclass(frozen=True)
@@ -69,7 +86,7 @@ class Outgoing:
 
     hologram_id: str
     key: str
-    frame: OwnershipClaim | OwnershipRelease
+    frame: OwnershipClaim | OwnershipRelease | OwnershipOffer | OwnershipAccept
 
 
 class ClaimClient:
@@ -96,6 +113,9 @@ class ClaimClient:
         self.timeout_s = timeout_s
         self._views: dict[str, ClaimView] = {}
         self._retry_at: dict[str, float] = {}
+        self._accepting: set[str] = set()
+        #: hologram id -> the holder offering it to us
+        self._offers: dict[str, str] = {}
         self._seq = 0
 
     # ------------------------------------------------------------------ reads
@@ -111,7 +131,11 @@ class ClaimClient:
         return list(self._retry_at)
 
     def holding(self) -> list[str]:
-        return [h for h, v in self._views.items() if v.status is ClaimStatus.GRANTED]
+        return [h for h, v in self._views.items() if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED)]
+
+    def offers(self) -> dict[str, str]:
+        """Holograms offered to us: hologram id -> the holder offering it."""
+        return dict(self._offers)
 
     # ------------------------------------------------------------------ requests
 
@@ -125,11 +149,38 @@ class ClaimClient:
         )
         return Outgoing(hologram_id, keys.key(self.workspace, "coord.claim", hologram_id=hologram_id), frame)
 
+    def _accept_frame(self, hologram_id: str, now: float) -> Outgoing:
+        frame = OwnershipAccept(self._header(now), hologram_id, self.agent_id, self.agent_kind, self.token)
+        return Outgoing(hologram_id, keys.key(self.workspace, "coord.accept", hologram_id=hologram_id), frame)
+
     def claim(self, hologram_id: str, now: float) -> Outgoing:
         """Start claiming ``hologram_id`` (PENDING until an answer decides)."""
         self._views[hologram_id] = ClaimView(hologram_id, ClaimStatus.PENDING, since=now)
         self._retry_at[hologram_id] = now + self.retry_s
+        self._accepting.discard(hologram_id)
         return self._claim_frame(hologram_id, now)
+
+    def accept(self, hologram_id: str, now: float) -> Outgoing:
+        """Take the hologram offered to us (PENDING until the answer: GRANTED or REFUSED)."""
+        self._views[hologram_id] = ClaimView(hologram_id, ClaimStatus.PENDING, since=now)
+        self._retry_at[hologram_id] = now + self.retry_s
+        self._accepting.add(hologram_id)
+        return self._accept_frame(hologram_id, now)
+
+    def offer(self, hologram_id: str, to_agent: str, now: float) -> Outgoing:
+        """Offer our hologram to ``to_agent`` (OFFERED; ours until they accept)."""
+        v = self.view(hologram_id)
+        self._views[hologram_id] = replace(v, status=ClaimStatus.OFFERED, offered_to=to_agent, since=now)
+        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, to_agent)
+        return Outgoing(hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id), frame)
+
+    def withdraw(self, hologram_id: str, now: float) -> Outgoing:
+        """Take an offer back: ours again (GRANTED), unless it was accepted meanwhile."""
+        v = self.view(hologram_id)
+        if v.status is ClaimStatus.OFFERED:
+            self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", since=now)
+        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, "")
+        return Outgoing(hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id), frame)
 
     def release(self, hologram_id: str, now: float, pose: Pose | None = None, reason: str = "") -> Outgoing:
         """Put ``hologram_id`` down (at ``pose``, else where it is), or withdraw a pending claim."""
@@ -153,7 +204,7 @@ class ClaimClient:
                 continue
             if now >= at:
                 self._retry_at[hid] = now + self.retry_s
-                out.append(self._claim_frame(hid, now))
+                out.append(self._accept_frame(hid, now) if hid in self._accepting else self._claim_frame(hid, now))
         return out
 
     # ------------------------------------------------------------------ answers and events
@@ -174,6 +225,15 @@ class ClaimClient:
                 return self._set(hologram_id, ClaimStatus.REFUSED, f.owner, f.reason, 0, now)
         return v
 
+    def on_offer_reply(self, hologram_id: str, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
+        """Read the answer of an offer: refused (not ours any more, ...) -> back to GRANTED."""
+        v = self.view(hologram_id)
+        for _key, f in replies:
+            if isinstance(f, Reply) and not f.ok and v.status is ClaimStatus.OFFERED:
+                self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", reason=f.reason)
+                return self._views[hologram_id]
+        return v
+
     def on_release_reply(self, hologram_id: str, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
         v = self.view(hologram_id)
         if v.status is not ClaimStatus.RELEASING:
@@ -188,23 +248,34 @@ class ClaimClient:
 
     def on_ownership(self, key: str, frame: Frame, now: float) -> ClaimView | None:
         """Read an event of ``coord/ownership/<id>``; the new view when it concerns us."""
+        hid = getattr(frame, "hologram_id", "")
+        if isinstance(frame, OwnershipOffer):
+            if frame.to_agent == self.agent_id:
+                self._offers[hid] = frame.agent_id
+            else:
+                self._offers.pop(hid, None)
+            return None
+        if isinstance(frame, OwnershipGrant | OwnershipRelease):
+            self._offers.pop(hid, None)  # the offer ended: taken (by us or not), or put down
         if isinstance(frame, OwnershipGrant):
             v = self._views.get(frame.hologram_id)
             if v is None:
                 return None
+            if v.status is ClaimStatus.OFFERED and frame.agent_id == v.offered_to:
+                return self._set(frame.hologram_id, ClaimStatus.TRANSFERRED, frame.agent_id, "transferred", 0, now)
             if v.status is ClaimStatus.PENDING:
                 if frame.agent_id == self.agent_id and frame.token == self.token:
                     return self._set(frame.hologram_id, ClaimStatus.GRANTED, frame.agent_id, "", frame.version, now)
                 if frame.agent_id != self.agent_id:
                     return self._set(frame.hologram_id, ClaimStatus.REFUSED, frame.agent_id, "held", 0, now)
-            if v.status is ClaimStatus.GRANTED and frame.agent_id != self.agent_id:
+            if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED) and frame.agent_id != self.agent_id:
                 return self._set(frame.hologram_id, ClaimStatus.LOST, frame.agent_id, "taken", 0, now)
             return None
         if isinstance(frame, OwnershipRelease) and frame.agent_id == self.agent_id:
             v = self._views.get(frame.hologram_id)
             if v is None:
                 return None
-            if v.status is ClaimStatus.GRANTED:
+            if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
                 return self._set(frame.hologram_id, ClaimStatus.LOST, "", frame.reason, 0, now)
             if v.status is ClaimStatus.RELEASING:
                 return self._set(frame.hologram_id, ClaimStatus.RELEASED, "", frame.reason, 0, now)
@@ -213,10 +284,12 @@ class ClaimClient:
     def forget(self, hologram_id: str) -> None:
         self._views.pop(hologram_id, None)
         self._retry_at.pop(hologram_id, None)
+        self._accepting.discard(hologram_id)
 
     def _set(self, hid: str, status: ClaimStatus, owner: str, reason: str, version: int, now: float) -> ClaimView:
         v = ClaimView(hid, status, owner, reason, version, now)
         self._views[hid] = v
         if status is not ClaimStatus.PENDING:
             self._retry_at.pop(hid, None)
+            self._accepting.discard(hid)
         return v

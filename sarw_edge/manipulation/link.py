@@ -103,6 +103,30 @@ class ClaimLink:
     def claim(self, hologram_id: str) -> None:
         self._send_claim(self.client.claim(hologram_id, self._now()))
 
+    def accept(self, hologram_id: str) -> None:
+        """Take the hologram offered to us (answered like a claim)."""
+        self._send_claim(self.client.accept(hologram_id, self._now()))
+
+    def offer(self, hologram_id: str, to_agent: str) -> None:
+        """Offer our hologram to ``to_agent``; ``withdraw`` takes it back."""
+        self._send_offer(self.client.offer(hologram_id, to_agent, self._now()))
+
+    def withdraw(self, hologram_id: str) -> None:
+        self._send_offer(self.client.withdraw(hologram_id, self._now()))
+
+    def _send_offer(self, out: Outgoing) -> None:
+        hid = out.hologram_id
+
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            before = self.client.status(hid)
+            self._notify(before, self.client.on_offer_reply(hid, replies, self._now()))
+
+        self.node.request(out.key, out.frame, on_reply, self.request_timeout_s)
+
+    def offers(self) -> dict[str, str]:
+        """Holograms offered to this agent: hologram id -> the holder."""
+        return self.client.offers()
+
     def release(self, hologram_id: str, pose: Pose | None = None, reason: str = "") -> None:
         out = self.client.release(hologram_id, self._now(), pose, reason)
 

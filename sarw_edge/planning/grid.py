@@ -182,6 +182,19 @@ class OccupancyGrid:
             raise PlanningError("grid union: grids differ in shape, origin or resolution", field="other")
         return OccupancyGrid(self.origin, self.resolution, self.occupied | other.occupied)
 
+    def with_discs(self, discs: ArrayLike) -> OccupancyGrid:
+        """This grid with the cells whose centre lies in any of ``discs`` ((n, 3):
+        x, y, radius) occupied too: other agents' bodies, already inflated by
+        the planning agent's own radius."""
+        d = np.asarray(discs, dtype=np.float64).reshape(-1, 3)
+        if len(d) == 0:
+            return self
+        cx, cy = self.centres()
+        occ = self.occupied.copy()
+        for x, y, r in d:  # few bodies; each test is vectorised over cells
+            occ |= (cx - x) ** 2 + (cy - y) ** 2 <= r * r
+        return OccupancyGrid(self.origin, self.resolution, occ)
+
     def nearest_free(self, x: float, y: float, max_radius: float = 2.0) -> tuple[float, float]:
         """The centre of the free cell nearest to ``(x, y)`` within ``max_radius``."""
         cx, cy = self.centres()

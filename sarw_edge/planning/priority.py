@@ -6,6 +6,21 @@ and which holograms are still to be collected. With several humans a
 hologram is *occluded* when it is occluded for every human and its *cost* is
 the lowest cost over the humans (the easiest view any of them has): the
 robot helps where no human is about to help himself.
+
+Rules (:class:`TaskPriority`):
+
+* ``occluded-then-cost``: the paper's text (section IV-B): every hologram,
+  occluded ones first, then the highest cost.
+* ``hardest-nearest``: the paper's released prototype: only holograms that
+  are hard for the humans, *occluded* or *costly* (cost at least
+  ``costly``), and of those the nearest of the hardest class (occluded before
+  costly). An easy hologram is left to the human.
+* ``cost``, ``nearest``: for comparison.
+
+``costly`` defaults to 0.5, an angle of 90 degrees from the gaze: beyond the
+head's own turn (active cervical rotation about 70-80 degrees, Youdas et al.
+1992, Phys Ther 72:770-780) plus half the HoloLens FoV, the human must turn
+the body to see it. A modelling choice.
 """
 
 from __future__ import annotations
@@ -23,8 +38,13 @@ class TaskPriority(StrEnum):
     """Orderings of the candidates. ``occluded-then-cost`` is the paper's."""
 
     OCCLUDED_THEN_COST = "occluded-then-cost"
+    HARDEST_NEAREST = "hardest-nearest"
     COST = "cost"
     NEAREST = "nearest"
+
+
+#: the cost from which a hologram counts as costly for ``hardest-nearest``
+COSTLY = 0.5
 
 
 @dataclass(frozen=True)
@@ -57,9 +77,11 @@ def rank_targets(
     candidates: Iterable[Candidate],
     rule: TaskPriority = TaskPriority.OCCLUDED_THEN_COST,
     robot_xy: tuple[float, float] | None = None,
+    costly: float = COSTLY,
 ) -> list[Candidate]:
-    """Candidates best first. Ties go to the nearer one (when ``robot_xy`` is
-    given), then to the smaller id, so the order is deterministic."""
+    """Candidates best first (``hardest-nearest`` drops the easy ones). Ties go
+    to the nearer one (when ``robot_xy`` is given), then to the smaller id, so
+    the order is deterministic."""
     items = list(candidates)
 
     def dist(c: Candidate) -> float:
@@ -69,6 +91,9 @@ def rank_targets(
 
     if rule is TaskPriority.OCCLUDED_THEN_COST:
         return sorted(items, key=lambda c: (not c.occluded, -c.cost, dist(c), c.hologram_id))
+    if rule is TaskPriority.HARDEST_NEAREST:
+        hard = [c for c in items if c.occluded or c.cost >= costly]
+        return sorted(hard, key=lambda c: (not c.occluded, dist(c), c.hologram_id))
     if rule is TaskPriority.COST:
         return sorted(items, key=lambda c: (-c.cost, dist(c), c.hologram_id))
     if rule is TaskPriority.NEAREST:

@@ -440,6 +440,32 @@ class OwnershipRefusal(Frame):
     reason: str
 
 
+@frame("ownership_offer")
+class OwnershipOffer(Frame):
+    """The holder ``agent_id`` offers a hologram to ``to_agent`` (a hand-over;
+    empty: withdraws its offer). Sent to ``coord/offer/<id>`` (answered with a
+    Reply) and published by the coordinator on ``coord/ownership/<id>``."""
+
+    header: Header
+    hologram_id: str
+    agent_id: str
+    to_agent: str
+    reason: str = ""
+
+
+@frame("ownership_accept")
+class OwnershipAccept(Frame):
+    """``agent_id`` takes the hologram offered to it (``coord/accept/<id>``,
+    answered like a claim: OwnershipGrant or OwnershipRefusal). ``token`` as
+    in a claim: the new holder's lease."""
+
+    header: Header
+    hologram_id: str
+    agent_id: str
+    agent_kind: AgentKind
+    token: str
+
+
 @frame("reply")
 class Reply(Frame):
     """Generic answer to a request (spawn, remove, release)."""

@@ -82,7 +82,9 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "coord.spawn": ("coord/spawn/{hologram_id}", ("hologram_spawn", "reply")),
     "coord.remove": ("coord/remove/{hologram_id}", ("hologram_remove", "reply")),
     "coord.snapshot": ("coord/snapshot", ("hologram_states",)),
-    "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release")),
+    "coord.offer": ("coord/offer/{hologram_id}", ("ownership_offer", "reply")),
+    "coord.accept": ("coord/accept/{hologram_id}", ("ownership_accept", "ownership_grant", "ownership_refusal")),
+    "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release", "ownership_offer")),
     "coord.upload": ("coord/upload/{model_hash}", ("model_blob", "reply")),
     "holograms.move": ("holograms/move/{source_id}", ("hologram_moves",)),
     "live": ("live/{device_id}/{node_id}/{incarnation}", ()),
@@ -92,6 +94,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "ros.service": ("ros_srv/{topic}", ("ros_service_call", "ros_service_response")),
     "game.events": ("game/events", ("game_event",)),
     "sim.human": ("sim/human/{human_id}/truth", ("head_pose",)),
+    "sim.robot": ("sim/robot/{robot_id}/truth", ("robot_pose",)),
 }
 
 

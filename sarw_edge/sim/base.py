@@ -53,6 +53,9 @@ class DiffDriveBase:
     max_speed: float = 0.0
     twist: tuple[float, float] = (0.0, 0.0)
     odometer: float = 0.0
+    #: forward speed allowed now (a body ahead: the speed from which the base
+    #: still stops short of it at ``linear_accel``); ``inf``: none
+    speed_cap: float = math.inf
 
     def follow(self, path: list[tuple[float, float]], max_speed: float = 0.0) -> None:
         """Follow waypoints (metres in ``map``); an empty path stops."""
@@ -78,14 +81,15 @@ class DiffDriveBase:
         while self.path and math.hypot(self.path[0][0] - self.x, self.path[0][1] - self.y) < lim.goal_tolerance:
             self.path.pop(0)
         if not self.path:
-            return self.twist
+            v, w = self.twist
+            return (min(v, self.speed_cap), w)
         tx, ty = self.path[0]
         err = _wrap(math.atan2(ty - self.y, tx - self.x) - self.yaw)
         remaining = math.hypot(tx - self.x, ty - self.y) + sum(
             math.dist(a, b) for a, b in zip(self.path[:-1], self.path[1:], strict=False)
         )
         vmax = self.max_speed if self.max_speed > 0 else lim.max_linear
-        vmax = min(vmax, lim.max_linear, math.sqrt(2 * lim.linear_accel * remaining))
+        vmax = min(vmax, lim.max_linear, math.sqrt(2 * lim.linear_accel * remaining), self.speed_cap)
         w = max(-lim.max_angular, min(lim.max_angular, 3.0 * err))
         # slow enough to be able to stop turning in time
         w = math.copysign(min(abs(w), math.sqrt(2 * lim.angular_accel * abs(err))), err)

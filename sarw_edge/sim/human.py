@@ -25,6 +25,13 @@ Behaviour (a model; its figures are in :mod:`sarw_edge.sim.traits`):
    seen (:mod:`sarw_edge.sim.eyes`): walk to a spot from which the real
    surfaces do not hide it, look at it. A place still unseen after that is
    given up.
+7. **Hand-over**: a robot offers a hologram to this human (``offers``, as the
+   headset shows it): when not carrying one, the human walks up to the robot
+   (within ``reach``), looks at the hologram, takes ``grab_time`` and accepts
+   it; then carries it to the table as in 5.
+8. **Bodies** (``bodies``, set by the node): the human never walks closer to
+   another body than its clearance (:mod:`sarw_edge.sim.bodies`); blocked for
+   ``blocked_replan_s``, it plans around the bodies.
 
 The human's knowledge of a hologram is where it last saw it; a hologram seen
 on the table or in another agent's hands is dropped from it.
@@ -42,6 +49,7 @@ from numpy.typing import NDArray
 from sarw_edge.errors import PlanningError
 from sarw_edge.planning.astar import AStarPlanner
 from sarw_edge.planning.grid import OccupancyGrid
+from sarw_edge.sim.bodies import Body, free_run
 from sarw_edge.sim.eyes import Eyes
 from sarw_edge.sim.traits import HumanTraits
 from sarw_edge.workspace.world import World
@@ -61,6 +69,8 @@ class Mode(StrEnum):
     SEARCH = "search"
     LOOK = "look"
     IDLE = "idle"
+    MEET = "meet"
+    TAKE = "take"
     DONE = "done"
 
 
@@ -81,7 +91,18 @@ class ReleaseIntent:
     T_map_hologram: FloatArray
 
 
-Intent = ClaimIntent | MoveIntent | ReleaseIntent
+@dataclass(frozen=True)
+class AcceptIntent:
+    """Take the hologram a robot offers (the coordinator's transfer)."""
+
+    hologram_id: str
+
+
+Intent = ClaimIntent | MoveIntent | ReleaseIntent | AcceptIntent
+
+#: modes in which an offered hologram takes precedence over the human's own search
+_INTERRUPTIBLE = frozenset({Mode.SCAN, Mode.REACT, Mode.GOTO, Mode.SEARCH, Mode.LOOK, Mode.IDLE})
+_WALKING = frozenset({Mode.GOTO, Mode.CARRY, Mode.SEARCH, Mode.MEET})
 
 
 @dataclass
@@ -168,6 +189,15 @@ class HumanAgent:
         self.trace: list[tuple[float, float, float]] = []
         self.claims_refused = 0
         self._last: float | None = None
+        #: other agents' bodies, set by the node before each step (empty: none avoided)
+        self.bodies: list[Body] = []
+        #: hologram id -> the robot offering it to this human
+        self.offers: dict[str, str] = {}
+        #: robot id -> (x, y) in ``map``, as the human sees it
+        self.robots: dict[str, tuple[float, float]] = {}
+        self.blocked_for = 0.0
+        #: modelling choice: how long a blocked human waits before walking around
+        self.blocked_replan_s = 1.0
 
     # ------------------------------------------------------------------ geometry
 
@@ -212,6 +242,8 @@ class HumanAgent:
             self.task = _Task(Mode.DONE)
         intents: list[Intent] = []
         self._move(dt)
+        if self.blocked_for > self.blocked_replan_s and self.task.path:
+            self._replan_around()
         self.trace.append((now, self.state.x, self.state.y))
         if self.holding:
             intents.append(MoveIntent(self.holding, self.hand_pose()))
@@ -244,7 +276,7 @@ class HumanAgent:
         s = self.state
         if dt <= 0:
             return
-        if t.mode in (Mode.GOTO, Mode.CARRY, Mode.SEARCH) and t.path:
+        if t.mode in _WALKING and t.path:
             nx, ny = t.path[0]
             d = math.hypot(nx - s.x, ny - s.y)
             remaining = d + sum(math.dist(a, b) for a, b in zip(t.path[:-1], t.path[1:], strict=False))
@@ -252,11 +284,20 @@ class HumanAgent:
             v_max = min(self.traits.walk_speed, math.sqrt(2 * self.traits.walk_accel * max(remaining, 0.0)) + 0.05)
             s.speed = min(v_max, s.speed + self.traits.walk_accel * dt)
             travel = s.speed * dt
+            blocked = False
             while t.path and travel > 0:
                 nx, ny = t.path[0]
                 d = math.hypot(nx - s.x, ny - s.y)
                 if d > 1e-9:
                     s.walk_yaw = math.atan2(ny - s.y, nx - s.x)
+                if self.bodies:
+                    run = free_run(s.x, s.y, math.atan2(ny - s.y, nx - s.x), self.bodies)
+                    if run < min(d, travel):
+                        s.x += (nx - s.x) / d * run
+                        s.y += (ny - s.y) / d * run
+                        s.speed = 0.0  # stops short of the body (a person stops within a step)
+                        blocked = True
+                        break
                 if d <= travel:
                     s.x, s.y = nx, ny
                     travel -= d
@@ -265,9 +306,11 @@ class HumanAgent:
                     s.x += (nx - s.x) / d * travel
                     s.y += (ny - s.y) / d * travel
                     travel = 0.0
+            self.blocked_for = self.blocked_for + dt if blocked else 0.0
             self._turn_towards(s.walk_yaw, self.traits.walk_pitch, dt)
             return
         s.speed = 0.0
+        self.blocked_for = 0.0
         if t.gaze and self._turn_towards(*t.gaze[0], dt):
             t.gaze.pop(0)
 
@@ -293,6 +336,11 @@ class HumanAgent:
     def _decide(self, now: float, table: dict[str, HoloView]) -> list[Intent]:
         t = self.task
         m = t.mode
+        if self.offers and not self.holding and m in _INTERRUPTIBLE:
+            if self._meet(now):
+                return []
+        if m is Mode.MEET or m is Mode.TAKE:
+            return self._hand_over(now, table)
         if m is Mode.SCAN:
             if self.known:
                 self.task = _Task(Mode.REACT, until=now + self.traits.reaction_time)
@@ -400,10 +448,64 @@ class HumanAgent:
         pitch = math.atan2(d[2], math.hypot(d[0], d[1]))
         self.task = _Task(mode, target=np.asarray(target, dtype=np.float64), gaze=[(yaw, pitch)], **kw)  # type: ignore[arg-type]
 
-    def _plan(self, goal: tuple[float, float]) -> list[tuple[float, float]]:
+    def _plan(self, goal: tuple[float, float], around_bodies: bool = False) -> list[tuple[float, float]]:
         s = self.state
-        path = self.planner.plan(self.grid, (s.x, s.y), goal)
+        grid = self.grid
+        if around_bodies and self.bodies:
+            grid = grid.with_discs([(b.x, b.y, b.clearance) for b in self.bodies])
+        path = self.planner.plan(grid, (s.x, s.y), goal)
         return [(float(p[0]), float(p[1])) for p in path.waypoints[1:]]
+
+    def _replan_around(self) -> None:
+        """Blocked by a body: the same goal, around the bodies (stay put if there is no way)."""
+        self.blocked_for = 0.0
+        try:
+            self.task.path = self._plan(self.task.path[-1], around_bodies=True)
+        except PlanningError:
+            pass
+
+    # ------------------------------------------------------------------ hand-over
+
+    def _meet(self, now: float) -> bool:
+        """Walk up to the robot offering the first offered hologram (False: it is not in sight)."""
+        hid = min(self.offers)
+        xy = self.robots.get(self.offers[hid])
+        if xy is None:
+            return False
+        target = np.array([xy[0], xy[1], 0.0])
+        try:
+            goal = self._standing_spot(target, self.traits.reach * 0.8)
+            path = self._plan(goal, around_bodies=True)
+        except PlanningError:
+            path = []
+        self.task = _Task(Mode.MEET, hologram_id=hid, target=target, path=path, until=now + 1.0)
+        return True
+
+    def _hand_over(self, now: float, table: dict[str, HoloView]) -> list[Intent]:
+        """MEET: walk to the robot (following it); TAKE: look, grab, accept."""
+        t = self.task
+        robot = self.offers.get(t.hologram_id)
+        xy = self.robots.get(robot) if robot is not None else None
+        v = table.get(t.hologram_id)
+        if xy is None or v is None:
+            self._next(now, table)
+            return []
+        s = self.state
+        near = math.hypot(xy[0] - s.x, xy[1] - s.y) <= self.traits.reach
+        if t.mode is Mode.MEET:
+            if near:
+                pos = v.T_map_hologram[:3, 3]
+                self._look_at(pos, Mode.TAKE, hologram_id=t.hologram_id, until=now + self.traits.grab_time)
+            elif not t.path or now >= t.until or math.hypot(xy[0] - t.target[0], xy[1] - t.target[1]) > 0.3:
+                self._meet(now)
+            return []
+        if now >= t.until and not t.gaze:
+            if not near:
+                self._meet(now)
+                return []
+            self.task = _Task(Mode.CLAIMING, hologram_id=t.hologram_id)
+            return [AcceptIntent(t.hologram_id)]
+        return []
 
     def _standing_spot(self, target: FloatArray, within: float) -> tuple[float, float]:
         """The free floor spot nearest the human among those within ``within``

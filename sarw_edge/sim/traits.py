@@ -1,7 +1,10 @@
-"""The simulated human's parameters, each from a published figure, drawn per
+"""The simulated agents' parameters, each from a published figure, drawn per
 trial from the trial's seed. None of them is tuned to reproduce the paper's
 completion times; where a figure is approximate or a modelling choice, the
-table says so.
+tables say so. The human's table comes first, the robot's after it.
+
+The human
+---------
 
 =====================  =====================================  =================================================
 parameter              per-trial draw                         source
@@ -46,6 +49,77 @@ fov (deg)              30 x 17.5 (fixed)                      HoloLens 1, the pa
 
 The search behaviour (scan pattern, walking gaze pitch, where to look next)
 is a model, not a measured figure: see :mod:`sarw_edge.sim.human`.
+
+The robot
+---------
+
+The paper's robot is a TurtleBot2 (Kobuki base) driven by the ROS navigation
+stack with its map built beforehand by RTAB-Map. The "measured" robot
+(:func:`sample_robot_traits`) runs at the limits its navigation stack runs at,
+not at the base's; the "ideal" robot (:data:`IDEAL_ROBOT`, ``--robot-model
+ideal``) is the study's robot before this table: the base's limits, a perfect
+pose, no planning delay, no dwell.
+
+=========================  ===============================  ===================================================
+parameter                  measured: per-trial draw          source
+=========================  ===============================  ===================================================
+base limits                0.7 m/s, 180 deg/s (fixed)        Kobuki specification (Yujin Robot): maximum
+                                                             translational velocity 0.7 m/s, rotational
+                                                             180 deg/s; the ideal robot drives at these
+max_linear (m/s)           U(0.3, 0.5)                       turtlebot/turtlebot_apps,
+                                                             turtlebot_navigation/param/
+                                                             dwa_local_planner_params.yaml: ``max_vel_x`` 0.3
+                                                             (commit 1c682af) and 0.5 (commit 2d8833e, "Robot
+                                                             Configuration Parameters - Kobuki"); the range of
+                                                             the package's own releases
+linear_accel (m/s^2)       min(U(0.5, 2.0), 0.6)             the same file: ``acc_lim_x`` 0.5 (1c682af) and 2.0
+                                                             (2d8833e); move_base's ``cmd_vel`` goes through
+                                                             the navigation velocity smoother
+                                                             (turtlebot_navigation/launch/includes/
+                                                             move_base.launch.xml), whose defaults limit it to
+                                                             ``accel_lim_v`` 0.6 (turtlebot/turtlebot,
+                                                             turtlebot_bringup/param/defaults/smoother.yaml)
+max_angular (deg/s)        min(U(1.0, 5.0) rad/s, 180)       ``max_rot_vel`` 1.0 (1c682af) and 5.0 (2d8833e),
+                                                             never above the base's 180 deg/s
+angular_accel (rad/s^2)    U(1.0, 2.0)                       ``acc_lim_theta`` 1.0 (1c682af) and 2.0 (2d8833e);
+                                                             the smoother's ``accel_lim_w`` 5.4 does not bind
+goal_tolerance (m)         0.15 (fixed)                      ``xy_goal_tolerance`` 0.15 (both versions; ideal:
+                                                             0.05, the old base's waypoint tolerance)
+yaw_tolerance (rad)        0.3 (fixed)                       ``yaw_goal_tolerance`` 0.3 (both versions): the
+                                                             robot turns to face what it picks or hands over
+                                                             until within it (ideal: no turn)
+replan_s (s)               1.0 (fixed)                       turtlebot_navigation/param/move_base_params.yaml:
+                                                             ``planner_frequency`` 1.0 Hz (ideal: 3 s, the old
+                                                             agent's default)
+plan_delay_s (s)           U(0, 0.2) + 0.05                  the same file: ``controller_frequency`` 5.0 Hz (a
+                                                             new plan reaches the base at the controller's next
+                                                             cycle, up to 0.2 s) plus a global plan's compute
+                                                             time on a room-sized costmap (modelling choice,
+                                                             tens of milliseconds)
+loc_error_m (m)            U(0.02, 0.10)                     localisation in a prebuilt map: particle-filter
+                                                             (AMCL-like) and RTAB-Map localisation indoors
+                                                             reach errors of a few centimetres up to about a
+                                                             decimetre (Roewekaemper et al. 2012, IROS, MCL on
+                                                             a laser platform; Labbe & Michaud 2019, J Field
+                                                             Robot 36:416-446, RTAB-Map); approximate, the
+                                                             standard deviation per axis of a slowly varying
+                                                             error
+loc_yaw_deg (deg)          U(1.0, 3.0)                       the same sources: heading errors of a degree or
+                                                             a few; approximate
+loc_tau_s (s)              2.0 (fixed)                       modelling choice: the error's correlation time
+                                                             (a filter's estimate drifts and is corrected, it
+                                                             does not jump each frame)
+pick_dwell_s (s)           U(0.5, 1.5)                       modelling choice: from the base stopping to the
+                                                             manipulation mode: move_base declaring the goal
+                                                             reached (checked at ``controller_frequency``), the
+                                                             robot's decision cycle and the ownership round
+                                                             trip; the prototype's trigger (the footprints
+                                                             meeting) itself takes no time. No published
+                                                             figure
+drop_dwell_s (s)           U(0.5, 1.5)                       the same, before putting a hologram on the table or
+                                                             offering it to a human
+radius (m)                 0.177 (fixed)                     Kobuki: 354 mm across
+=========================  ===============================  ===================================================
 """
 
 from __future__ import annotations
@@ -86,4 +160,52 @@ def sample_traits(rng: np.random.Generator) -> HumanTraits:
         grab_time=float(1.5 * math.exp(rng.normal(0.0, 0.3))),
         release_time=float(1.0 * math.exp(rng.normal(0.0, 0.3))),
         reaction_time=float(np.clip(rng.normal(0.45, 0.08), 0.25, 0.8)),
+    )
+
+
+@dataclass(frozen=True)
+class RobotTraits:
+    """One simulated robot (see the module's second table). Angles in radians."""
+
+    max_linear: float = 0.7
+    linear_accel: float = 1.0
+    max_angular: float = math.pi
+    angular_accel: float = 2.0
+    goal_tolerance: float = 0.05
+    #: turn to face the target at a pick or a hand-over (``inf``: no turn)
+    yaw_tolerance: float = math.inf
+    replan_s: float = 3.0
+    plan_delay_s: float = 0.0
+    loc_error_m: float = 0.0
+    loc_yaw: float = 0.0
+    loc_tau_s: float = 2.0
+    pick_dwell_s: float = 0.0
+    drop_dwell_s: float = 0.0
+    radius: float = 0.177
+
+
+#: the robot of the study before the measured traits: the Kobuki's limits, a
+#: perfect pose, no planning delay, no dwell
+IDEAL_ROBOT = RobotTraits()
+
+#: the smoother's acceleration limit (turtlebot_bringup smoother.yaml)
+SMOOTHER_ACCEL = 0.6
+
+
+def sample_robot_traits(rng: np.random.Generator) -> RobotTraits:
+    """Draw one TurtleBot2 as its navigation stack runs it (see the module's second table)."""
+    return RobotTraits(
+        max_linear=float(rng.uniform(0.3, 0.5)),
+        linear_accel=min(float(rng.uniform(0.5, 2.0)), SMOOTHER_ACCEL),
+        max_angular=min(float(rng.uniform(1.0, 5.0)), math.pi),
+        angular_accel=float(rng.uniform(1.0, 2.0)),
+        goal_tolerance=0.15,
+        yaw_tolerance=0.3,
+        replan_s=1.0,
+        plan_delay_s=float(rng.uniform(0.0, 0.2)) + 0.05,
+        loc_error_m=float(rng.uniform(0.02, 0.10)),
+        loc_yaw=math.radians(float(rng.uniform(1.0, 3.0))),
+        loc_tau_s=2.0,
+        pick_dwell_s=float(rng.uniform(0.5, 1.5)),
+        drop_dwell_s=float(rng.uniform(0.5, 1.5)),
     )

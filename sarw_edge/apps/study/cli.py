@@ -51,6 +51,13 @@ def _parser() -> argparse.ArgumentParser:
         "(default); --no-alignment: headsets report in map, as if perfectly aligned",
     )
     st.add_argument(
+        "--robot-model",
+        default="paper",
+        help="the robot model (sarw_edge/apps/study/models.py): paper (default: measured traits, hand-over), "
+        "ideal (the study before: the base's limits, no delays, the robot delivers to the table), paper-table, "
+        "paper-rule, paper-ideal-traits",
+    )
+    st.add_argument(
         "--robot-max-speed",
         type=float,
         default=0.0,
@@ -74,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _study(ns: argparse.Namespace) -> int:
+    from sarw_edge.apps.study.models import robot_model
     from sarw_edge.apps.study.study import StudyConfig, run_study, stderr, table
 
     if ns.trials < 1:
@@ -87,7 +95,9 @@ def _study(ns: argparse.Namespace) -> int:
         time_limit_s=ns.time_limit,
         alignment=ns.alignment,
         agent_params=agent,
+        robot_model=ns.robot_model,
     )
+    robot_model(ns.robot_model)  # an unknown model is a user's mistake, before any game runs
     results = run_study(cfg, ns.out, None if ns.no_progress else stderr)
     print(table(results))
     print(f"wrote {ns.out}/results.json, events.jsonl, trials.json and the figures (fig5b_costs, fig7_times, fig6_map)")

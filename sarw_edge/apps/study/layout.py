@@ -76,13 +76,24 @@ def game_nodes(
     finish: bool = False,
     camera_mount: tuple[float, ...] = CAMERA_MOUNT,
     agent_params: dict[str, Any] | None = None,
+    robot_params: dict[str, tuple[dict[str, Any], dict[str, Any]]] | None = None,
+    human_params: dict[str, Any] | None = None,
+    headset: str = "",
 ) -> list[NodeSpec]:
     """The nodes of one game. ``scenario_ref`` is how nodes load the scenario
     (a built-in name or a path). ``aligned_headsets``: the headsets publish
     ``head_map`` themselves (no alignment node); otherwise the ``alignment``
     node estimates each headset's ``T_map_holo`` from the robots' sightings
-    (keypoints at ``rates.keypoints_hz``, at least 5 Hz). ``agent_params``
-    override the robot agents' parameters."""
+    (keypoints at ``rates.keypoints_hz``, at least 5 Hz). ``robot_params``:
+    robot id -> (robot agent, simulated base) parameters of the robot model
+    (:mod:`sarw_edge.apps.study.models`); ``human_params`` go to every
+    simulated human; ``headset`` (``hololens1``/``hololens2``, "" the nodes'
+    default) to the humans and the VPT worker; ``agent_params`` override the
+    robot agents' parameters last."""
+    extra_h = dict(human_params or {})
+    extra_v: dict[str, Any] = {}
+    if headset:
+        extra_h["headset"] = extra_v["headset"] = headset
     holos = [
         {
             "id": h.id,
@@ -111,6 +122,7 @@ def game_nodes(
                     "regions_hz": rates.vpt_regions_hz,
                     "resolution": rates.vpt_resolution,
                     "samples": 32,
+                    **extra_v,
                 },
             )
         )
@@ -129,10 +141,13 @@ def game_nodes(
         )
         out.append(
             NodeSpec(
-                "sim-human", f"human-{h.id}", {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.human_hz}
+                "sim-human",
+                f"human-{h.id}",
+                {"human_id": h.id, "scenario": scenario_ref, "rate_hz": rates.human_hz, **extra_h},
             )
         )
     for r in scenario.robots:
+        agent_extra, base_extra = (robot_params or {}).get(r.id, ({}, {}))
         out.append(
             NodeSpec(
                 "sim-robot",
@@ -145,6 +160,7 @@ def game_nodes(
                     "camera_hz": rates.camera_hz,
                     "keypoints_hz": rates.keypoints_hz if aligned_headsets else max(rates.keypoints_hz, 5.0),
                     "camera_mount": list(camera_mount),
+                    **base_extra,
                 },
             )
         )
@@ -158,6 +174,7 @@ def game_nodes(
                     "rate_hz": rates.agent_hz,
                     "move_hz": rates.move_hz,
                     "wait_for_start": referee,
+                    **agent_extra,
                     **(agent_params or {}),
                 },
             )

@@ -32,6 +32,7 @@ import numpy as np
 
 from sarw_edge import __version__
 from sarw_edge.apps.study.layout import STUDY_RATES, Rates, game_nodes
+from sarw_edge.apps.study.models import DEFAULT_MODEL, draw_traits, node_params, robot_model
 from sarw_edge.kinds import node_class
 from sarw_edge.node.base import Node
 from sarw_edge.node.lockstep import Lockstep
@@ -40,6 +41,7 @@ from sarw_edge.protocol.frames import (
     HologramMove,
     HologramStates,
     OwnershipGrant,
+    OwnershipOffer,
     OwnershipRelease,
     VptObjects,
 )
@@ -64,6 +66,7 @@ class Recorder(Node[Any]):
         self.records: list[dict[str, Any]] = []
         self.first_vpt: dict[str, VptObjects] = {}
         self.owners: dict[str, str] = {}
+        self.offers: dict[str, str] = {}
         self.conflicts = 0
         self.foreign_moves = 0
         self.start_t: float | None = None
@@ -91,21 +94,31 @@ class Recorder(Node[Any]):
         )
 
     def on_ownership(self, key: str, frame: Any) -> None:
-        if isinstance(frame, OwnershipGrant):
-            old = self.owners.get(frame.hologram_id, "")
-            if old and old != frame.agent_id:
-                self.conflicts += 1
-            self.owners[frame.hologram_id] = frame.agent_id
+        if isinstance(frame, OwnershipOffer):
+            self.offers[frame.hologram_id] = frame.to_agent
             self.records.append(
                 {
                     "t": round(self._t(), 3),
-                    "kind": "grant",
+                    "kind": "offer" if frame.to_agent else "offer_withdrawn",
                     "hologram_id": frame.hologram_id,
                     "agent_id": frame.agent_id,
+                    "detail": frame.to_agent,
                 }
             )
+        elif isinstance(frame, OwnershipGrant):
+            old = self.owners.get(frame.hologram_id, "")
+            handed = bool(old) and self.offers.get(frame.hologram_id) == frame.agent_id
+            if old and old != frame.agent_id and not handed:
+                self.conflicts += 1
+            self.offers.pop(frame.hologram_id, None)
+            self.owners[frame.hologram_id] = frame.agent_id
+            rec = {"t": round(self._t(), 3), "kind": "grant", "hologram_id": frame.hologram_id, "agent_id": frame.agent_id}
+            if handed:
+                rec["detail"] = f"transferred from {old}"
+            self.records.append(rec)
         elif isinstance(frame, OwnershipRelease):
             self.owners.pop(frame.hologram_id, None)
+            self.offers.pop(frame.hologram_id, None)
             self.records.append(
                 {
                     "t": round(self._t(), 3),
@@ -147,6 +160,8 @@ class Trial:
     foreign_moves: int = 0
     sim_steps: int = 0
     agent_counters: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: robot id -> the true base at every step: (t, x, y, yaw, v, w); not written to trials.json
+    motion: dict[str, list[tuple[float, float, float, float, float, float]]] = field(default_factory=dict)
 
 
 def run_game(
@@ -159,10 +174,24 @@ def run_game(
     index: int = 0,
     alignment: bool = False,
     agent_params: dict[str, Any] | None = None,
+    model: str = DEFAULT_MODEL,
+    robot_speed: float = 0.0,
+    headset: str = "",
 ) -> Trial:
     """Play one game under the lockstep driver; return its record. With
     ``alignment`` the headsets report in their own worlds and the alignment
-    node aligns them from the robot's sightings (slower)."""
+    node aligns them from the robot's sightings (slower). ``model``: the robot
+    model (:mod:`sarw_edge.apps.study.models`), its traits drawn from ``seed``;
+    ``robot_speed`` > 0 fixes the robots' top speed; ``headset`` the humans'."""
+    rm = robot_model(model)
+    robot_traits = {r.id: draw_traits(rm, seed, i, robot_speed) for i, r in enumerate(scenario.robots)}
+    robot_params: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}
+    human_params: dict[str, Any] = {}
+    for rid, tr in robot_traits.items():
+        a, b, human_params = node_params(rm, tr)
+        robot_params[rid] = (a, b)
+    if not scenario.robots:
+        human_params = node_params(rm, draw_traits(rm, seed, 0))[2]
     ls = Lockstep(workspace="study", seed=seed, health=False)
     try:
         rec = ls.add(Recorder, "recorder")
@@ -174,6 +203,9 @@ def run_game(
             aligned_headsets=not alignment,
             time_limit_s=time_limit_s,
             agent_params=agent_params,
+            robot_params=robot_params,
+            human_params=human_params,
+            headset=headset,
         )
         for spec in specs:
             nodes[spec.id] = ls.add(node_class(spec.kind), spec.id, spec.params)
@@ -200,6 +232,9 @@ def run_game(
             tt = getattr(n, "traits", None)
             if tt is not None:
                 traits[nid] = {k: float(v) for k, v in vars(tt).items()}
+        if rm.traits != "ideal" or robot_speed > 0:
+            for rid, rt in robot_traits.items():
+                traits[f"base-{rid}"] = {k: float(v) for k, v in vars(rt).items()}
         first = {
             hid: [
                 {
@@ -215,6 +250,7 @@ def run_game(
         }
         by = {e["hologram_id"]: e["agent_id"] for e in rec.records if e["kind"] == "collected"}
         counters = {nid: dict(n.counters) for nid, n in nodes.items() if n.KIND == "robot-agent"}
+        motion = {nid: list(getattr(n, "motion")) for nid, n in nodes.items() if n.KIND == "sim-robot"}
         return Trial(
             group,
             index,
@@ -230,6 +266,7 @@ def run_game(
             rec.foreign_moves,
             steps,
             counters,
+            motion,
         )
     finally:
         ls.close()
@@ -278,6 +315,7 @@ class StudyConfig:
     alignment: bool = True
     #: overrides of the robot agents' parameters (e.g. ``{"max_speed": 0.3}``)
     agent_params: dict[str, Any] = field(default_factory=dict)
+    robot_model: str = DEFAULT_MODEL
 
 
 def progress_bar(done: int, total: int, label: str, width: int = 30) -> str:
@@ -319,6 +357,7 @@ def run_study(
                     i,
                     cfg.alignment,
                     cfg.agent_params or None,
+                    cfg.robot_model,
                 )
                 trials.append(tr)
                 if log_file is not None:
@@ -355,11 +394,19 @@ def run_study(
         "rates_hz": vars(cfg.rates),
         "alignment_node": cfg.alignment,
         "agent_params": dict(cfg.agent_params),
+        "robot_model": cfg.robot_model,
+        "handed_over_by_robot": {
+            str(t.index): sorted(
+                e["hologram_id"] for e in t.events if e["kind"] == "grant" and e.get("detail", "").startswith("transferred")
+            )
+            for t in trials
+            if t.group == "human_robot"
+        },
     }
     if out is not None:
         (out / "results.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
         (out / "trials.json").write_text(
-            json.dumps([{k: v for k, v in vars(t).items() if k != "events"} for t in trials], sort_keys=True) + "\n"
+            json.dumps([{k: v for k, v in vars(t).items() if k not in ("events", "motion")} for t in trials], sort_keys=True) + "\n"
         )
         from sarw_edge.apps.study.figures import write_figures
 
