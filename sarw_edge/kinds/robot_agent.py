@@ -158,6 +158,10 @@ class RobotAgentParams:
     arrive_m: float = 0.15
     avoid_bodies: bool = True
     human_radius: float = 0.25
+    #: decide only with a fresh VPT of some human (the paper's robot "first
+    #: estimates the cost for a human agent"); False: without one every
+    #: hologram counts as unseen
+    needs_vpt: bool = True
 
 
 class RobotAgent(Node[RobotAgentParams]):
@@ -528,6 +532,8 @@ class RobotAgent(Node[RobotAgentParams]):
     def choose(self, now: float) -> str | None:
         """The hologram this robot should fetch now (None: nothing to do)."""
         if self.pose is None:
+            return None
+        if self.params.needs_vpt and not any(now - t <= self.params.vpt_stale_s for t, _ in self.views.values()):
             return None
         me = self.params.robot_id
         xy = (float(self.pose[0, 3]), float(self.pose[1, 3]))

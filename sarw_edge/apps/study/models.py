@@ -124,6 +124,7 @@ def node_params(model: RobotModel, traits: RobotTraits) -> tuple[dict[str, Any],
         "rule": model.rule.value,
         "delivery": model.delivery.value,
         "avoid_bodies": model.bodies,
+        "needs_vpt": model.name != "ideal",
     }
     base: dict[str, Any] = {"avoid_bodies": model.bodies}
     human: dict[str, Any] = {"accept_offers": handover, "avoid_bodies": model.bodies}
