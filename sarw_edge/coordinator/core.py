@@ -515,7 +515,9 @@ class Coordinator:
             return self._refuse(claim, e.owner, bad)
         if e.owner == ev.agent_id and e.token == ev.token:  # an accept sent again
             self._count("accepts_again")
-            return [Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.GRANTED, e.owner, "", e.version, e.token))]
+            return [
+                Answer(ClaimAnswer(e.hologram_id, ev.agent_id, ClaimResult.GRANTED, e.owner, "", e.version, e.token))
+            ]
         if not e.owner or e.offer_to != ev.agent_id:
             self._count("accepts_refused")
             return self._refuse(claim, e.owner, "not_offered")

@@ -186,6 +186,16 @@ class Holds:
         self.holds[k] = Hold(client, human_id, hologram_id, HoldState.CLAIMING, now, now, None, sticky=True)
         return [self._claim(client, human_id, hologram_id, token, now)]
 
+    # --- hand-over (issue 17): the human takes a hologram a robot offers it
+    def accept(self, client: int, human_id: str, hologram_id: str, token: str, now: float) -> list[Effect]:
+        """Take the hologram offered to ``human_id`` (a service call): answered
+        like a claim, and held until released."""
+        k = (client, hologram_id)
+        self._refused_until.pop(k, None)
+        self.holds[k] = Hold(client, human_id, hologram_id, HoldState.CLAIMING, now, now, None, sticky=True)
+        self.counters["accepts"] = self.counters.get("accepts", 0) + 1
+        return [SendClaim(client, human_id, self.claimant(client, human_id, token).accept(hologram_id, now))]
+
     def _claim(self, client: int, human_id: str, hologram_id: str, token: str, now: float) -> SendClaim:
         self.counters["claims"] += 1
         return SendClaim(client, human_id, self.claimant(client, human_id, token).claim(hologram_id, now))
@@ -278,8 +288,8 @@ class Holds:
             self.counters["refusals"] += 1
             reason = "claim timed out" if view.reason == "timeout" else view.reason
             return [Refused(client, view.hologram_id, human_id, view.owner, reason)]
-        if view.status is ClaimStatus.LOST and h.state is HoldState.HELD:
-            del self.holds[k]  # released by the coordinator (lease ended), or taken
+        if view.status in (ClaimStatus.LOST, ClaimStatus.TRANSFERRED) and h.state is HoldState.HELD:
+            del self.holds[k]  # released by the coordinator (lease ended), taken, or handed over
         return []
 
     # ------------------------------------------------------------------ time

@@ -86,6 +86,7 @@ from sarw_edge.protocol.frames import (
     HologramState,
     HologramStates,
     Pose,
+    Reply,
     SpatialMesh,
 )
 
@@ -99,7 +100,9 @@ class Gateway(Node[GatewayParams]):
         self.mapping = Mapping.build(p.headsets, p.routes)
         pre = p.services_prefix.rstrip("/")
         self.svc_claim, self.svc_release, self.svc_list = f"{pre}/claim", f"{pre}/release", f"{pre}/list_holograms"
-        services = {self.svc_claim, self.svc_release, self.svc_list}
+        # hand-over (issue 17): take what a robot offers, offer what one holds
+        self.svc_accept, self.svc_offer = f"{pre}/accept", f"{pre}/offer"
+        services = {self.svc_claim, self.svc_release, self.svc_list, self.svc_accept, self.svc_offer}
         self.hub = Hub(
             queue_limit=p.queue_limit,
             max_message_bytes=p.max_message_bytes,
@@ -552,6 +555,28 @@ class Gateway(Node[GatewayParams]):
             self._run(self.holds.claim(ev.client, agent, holo, self._client_token(ev.client), now), now)
         elif ev.service == self.svc_release:
             self._run(self.holds.release_for(ev.client, agent, holo, self._client_token(ev.client), call, now), now)
+        elif ev.service == self.svc_accept:
+            self._claim_calls.setdefault((ev.client, holo), []).append(call)
+            self._run(self.holds.accept(ev.client, agent, holo, self._client_token(ev.client), now), now)
+        elif ev.service == self.svc_offer:
+            self._offer(ev.client, agent, holo, args.get("to_agent", ""), call, now)
+
+    def _offer(self, client: int, agent: str, holo: str, to_agent: Any, call: int, now: float) -> None:
+        """``/sarw/offer {hologram_id, to_agent}``: hand a held hologram to a named
+        agent (``to_agent`` empty withdraws); answers ``{ok, reason}``."""
+        if not isinstance(to_agent, str):
+            self._reply(call, False, f"{self.svc_offer}: args.to_agent: expected a string, got {to_agent!r}")
+            return
+        cc = self.holds.claimant(client, agent, self._client_token(client))
+        out = cc.offer(holo, to_agent, now) if to_agent else cc.withdraw(holo, now)
+
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            answers = [f for _, f in replies if isinstance(f, Reply)]
+            ok = bool(answers) and answers[0].ok
+            reason = answers[0].reason if answers else "no coordinator answered"
+            self._reply(call, True, {"ok": ok, "reason": "" if ok else reason})
+
+        self.request(out.key, out.frame, on_reply)
 
     def _reply_claims(self, client: int, hologram_id: str, ok: bool, values: dict[str, Any]) -> None:
         for call in self._claim_calls.pop((client, hologram_id), []):

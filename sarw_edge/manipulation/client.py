@@ -168,9 +168,11 @@ class ClaimClient:
         return self._accept_frame(hologram_id, now)
 
     def offer(self, hologram_id: str, to_agent: str, now: float) -> Outgoing:
-        """Offer our hologram to ``to_agent`` (OFFERED; ours until they accept)."""
+        """Offer our hologram to ``to_agent`` (OFFERED; ours until they accept).
+        Not ours: sent all the same, the coordinator refuses it."""
         v = self.view(hologram_id)
-        self._views[hologram_id] = replace(v, status=ClaimStatus.OFFERED, offered_to=to_agent, since=now)
+        if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
+            self._views[hologram_id] = replace(v, status=ClaimStatus.OFFERED, offered_to=to_agent, since=now)
         frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, to_agent)
         return Outgoing(hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id), frame)
 

@@ -39,6 +39,7 @@ on the table or in another agent's hands is dropped from it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -336,9 +337,8 @@ class HumanAgent:
     def _decide(self, now: float, table: dict[str, HoloView]) -> list[Intent]:
         t = self.task
         m = t.mode
-        if self.offers and not self.holding and m in _INTERRUPTIBLE:
-            if self._meet(now):
-                return []
+        if self.offers and not self.holding and m in _INTERRUPTIBLE and self._meet(now):
+            return []
         if m is Mode.MEET or m is Mode.TAKE:
             return self._hand_over(now, table)
         if m is Mode.SCAN:
@@ -459,10 +459,8 @@ class HumanAgent:
     def _replan_around(self) -> None:
         """Blocked by a body: the same goal, around the bodies (stay put if there is no way)."""
         self.blocked_for = 0.0
-        try:
+        with contextlib.suppress(PlanningError):
             self.task.path = self._plan(self.task.path[-1], around_bodies=True)
-        except PlanningError:
-            pass
 
     # ------------------------------------------------------------------ hand-over
 

@@ -113,7 +113,12 @@ class Recorder(Node[Any]):
                 self.conflicts += 1
             self.offers.pop(frame.hologram_id, None)
             self.owners[frame.hologram_id] = frame.agent_id
-            rec = {"t": round(self._t(), 3), "kind": "grant", "hologram_id": frame.hologram_id, "agent_id": frame.agent_id}
+            rec = {
+                "t": round(self._t(), 3),
+                "kind": "grant",
+                "hologram_id": frame.hologram_id,
+                "agent_id": frame.agent_id,
+            }
             if handed:
                 rec["detail"] = f"transferred from {old}"
             self.records.append(rec)
@@ -188,8 +193,8 @@ def run_game(
     robot_traits = {r.id: draw_traits(rm, seed, i, robot_speed) for i, r in enumerate(scenario.robots)}
     robot_params: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}
     human_params: dict[str, Any] = {}
-    for rid, tr in robot_traits.items():
-        a, b, human_params = node_params(rm, tr)
+    for rid, rtraits in robot_traits.items():
+        a, b, human_params = node_params(rm, rtraits)
         robot_params[rid] = (a, b)
     if not scenario.robots:
         human_params = node_params(rm, draw_traits(rm, seed, 0))[2]
@@ -251,7 +256,7 @@ def run_game(
         }
         by = {e["hologram_id"]: e["agent_id"] for e in rec.records if e["kind"] == "collected"}
         counters = {nid: dict(n.counters) for nid, n in nodes.items() if n.KIND == "robot-agent"}
-        motion = {nid: list(getattr(n, "motion")) for nid, n in nodes.items() if n.KIND == "sim-robot"}
+        motion = {nid: list(getattr(n, "motion", [])) for nid, n in nodes.items() if n.KIND == "sim-robot"}
         return Trial(
             group,
             index,
@@ -398,7 +403,9 @@ def run_study(
         "robot_model": cfg.robot_model,
         "handed_over_by_robot": {
             str(t.index): sorted(
-                e["hologram_id"] for e in t.events if e["kind"] == "grant" and e.get("detail", "").startswith("transferred")
+                e["hologram_id"]
+                for e in t.events
+                if e["kind"] == "grant" and e.get("detail", "").startswith("transferred")
             )
             for t in trials
             if t.group == "human_robot"
@@ -407,7 +414,10 @@ def run_study(
     if out is not None:
         (out / "results.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
         (out / "trials.json").write_text(
-            json.dumps([{k: v for k, v in vars(t).items() if k not in ("events", "motion")} for t in trials], sort_keys=True) + "\n"
+            json.dumps(
+                [{k: v for k, v in vars(t).items() if k not in ("events", "motion")} for t in trials], sort_keys=True
+            )
+            + "\n"
         )
         from sarw_edge.apps.study.figures import write_figures
 
