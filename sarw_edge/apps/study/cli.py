@@ -3,6 +3,7 @@
 ::
 
     sarw-edge sim study --trials 10 --seed 0 --out runs/study
+    sarw-edge sim sweep --trials 10 --out runs/sweep --report docs/study.md   one factor at a time
     sarw-edge sim game [--scenario paper-1h1r] [--seed 1]     one game, lockstep, printed
     sarw-edge sim scenarios                                   the built-in scenarios
     sarw-edge sim device --scenario compact-1h1r --out x.yaml  a device file that plays it live
@@ -63,6 +64,16 @@ def _parser() -> argparse.ArgumentParser:
         default=0.0,
         help="cap the robot's speed (m/s; 0: the TurtleBot2's 0.7) for a sensitivity run",
     )
+    sw = sub.add_parser("sweep", help="what the robot's benefit depends on: one factor at a time, in parallel")
+    sw.add_argument("--trials", type=int, default=10, help="games per cell (N >= 10 for the report)")
+    sw.add_argument("--seed", type=int, default=0)
+    sw.add_argument("--out", type=Path, default=Path("runs/sweep"), help="cache (resumable) and sweep.json")
+    sw.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
+    sw.add_argument("--factor", action="append", default=None, help="only this factor (repeatable)")
+    sw.add_argument("--time-limit", type=float, default=900.0)
+    sw.add_argument("--report", type=Path, default=None, help="write the report here (figures beside it in study/)")
+    sw.add_argument("--no-progress", action="store_true")
+    sw.add_argument("--cached-only", action="store_true", help="play nothing: report what the cache holds")
     gm = sub.add_parser("game", help="play one game under the lockstep driver and print it")
     gm.add_argument("--scenario", default="paper-1h1r")
     gm.add_argument("--seed", type=int, default=1)
@@ -101,6 +112,34 @@ def _study(ns: argparse.Namespace) -> int:
     results = run_study(cfg, ns.out, None if ns.no_progress else stderr)
     print(table(results))
     print(f"wrote {ns.out}/results.json, events.jsonl, trials.json and the figures (fig5b_costs, fig7_times, fig6_map)")
+    return 0
+
+
+def _sweep(ns: argparse.Namespace) -> int:
+    from sarw_edge.apps.study.report import report, write_figures
+    from sarw_edge.apps.study.sweep import FACTORS, SweepConfig, run_sweep, stderr
+
+    if ns.trials < 1:
+        print("error: --trials: expected at least 1", file=sys.stderr)
+        return 2
+    unknown = [f for f in ns.factor or [] if f not in FACTORS]
+    if unknown:
+        print(f"error: --factor: expected one of {sorted(FACTORS)}, got {unknown}", file=sys.stderr)
+        return 2
+    if ns.workers < 0:
+        print("error: --workers: expected >= 0", file=sys.stderr)
+        return 2
+    cfg = SweepConfig(ns.trials, ns.seed, ns.out, ns.workers, ns.time_limit, ns.factor, cached_only=ns.cached_only)
+    sweep = run_sweep(cfg, None if ns.no_progress else stderr)
+    ns.out.mkdir(parents=True, exist_ok=True)
+    (ns.out / "sweep.json").write_text(json.dumps(sweep, indent=1, sort_keys=True) + "\n")
+    print(f"{sweep['played']} games played, {sum(len(v) for v in sweep['records'].values())} in {ns.out}/sweep.json")
+    if ns.report is not None:
+        fig_dir = ns.report.parent / "study"
+        figures = write_figures(sweep, fig_dir, ns.time_limit)
+        command = f"sarw-edge sim sweep --trials {ns.trials} --seed {ns.seed} --time-limit {ns.time_limit:g} --report {ns.report}"
+        ns.report.write_text(report(sweep, figures, "study", ns.time_limit, command))
+        print(f"wrote {ns.report} and {len(figures)} figures in {fig_dir}")
     return 0
 
 
@@ -147,6 +186,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _study(ns)
         if ns.command == "game":
             return _game(ns)
+        if ns.command == "sweep":
+            return _sweep(ns)
         if ns.command == "device":
             return _device(ns)
         if ns.command == "scenarios":
