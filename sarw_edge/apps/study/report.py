@@ -89,7 +89,7 @@ def write_figures(sweep: dict[str, Any], folder: Path, limit: float) -> dict[str
         if len(levels) < 2 or any(c.key not in recs for _, c in levels):
             continue
         fig, ax = plt.subplots(figsize=(5.5, 3.4))
-        for i, (name, c) in enumerate(levels):
+        for i, (_name, c) in enumerate(levels):
             s = summary(times_of(recs[c.key], limit))
             err = [[s["mean"] - s["lo"]], [s["hi"] - s["mean"]]] if s["n"] > 1 else None
             ax.errorbar([i], [s["mean"]], yerr=err, fmt="o", color="C3" if c is DEFAULT else "C0", capsize=4)
