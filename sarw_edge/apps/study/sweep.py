@@ -193,18 +193,32 @@ def _worker_init(level: int) -> None:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
 
 
+#: played first, whole: the report's main table (Human, the default, the other models)
+FIRST = ("default", "robots", "robot model", "rule")
+
+
 def jobs(cfg: SweepConfig) -> list[Job]:
-    out = []
+    """Every game of the sweep, in the order to play them: the main table's
+    cells whole first (the Human cell before the rest of the robots factor),
+    then the other factors trial by trial, so a sweep cut short has every
+    cell about as far."""
+    first: list[Job] = []
+    rest: list[list[Job]] = []
     seen: set[str] = set()
     for c in cfg.cells or cells(cfg.factors):
         if c.key in seen:
             continue
         seen.add(c.key)
         path = str(_scenario_file(cfg.out, c))
-        for i in range(cfg.trials):
-            cache = cfg.out / "cache" / c.key / f"{i}.json"
-            out.append(Job(c, i, seed_of(cfg.seed, c.key, i), path, cfg.time_limit_s, str(cache)))
-    return out
+        js = [
+            Job(c, i, seed_of(cfg.seed, c.key, i), path, cfg.time_limit_s, str(cfg.out / "cache" / c.key / f"{i}.json"))
+            for i in range(cfg.trials)
+        ]
+        if c.factor in FIRST and (c.factor != "robots" or c.robots == 0):
+            first += js
+        else:
+            rest.append(js)
+    return first + [js[i] for i in range(cfg.trials) for js in rest]
 
 
 def run_sweep(cfg: SweepConfig, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
