@@ -38,12 +38,20 @@ def test_two_humans_and_two_robots_finish_without_conflicting_claims() -> None:
     assert len(tr.collected_by) == 6
     assert tr.conflicts == 0 and tr.foreign_moves == 0
     grants = [e for e in tr.events if e["kind"] == "grant"]
-    # no hologram was granted while another agent held it
+    # no hologram was granted while another agent held it, but by a hand-over
+    # the holder offered to that agent
     holder: dict[str, str] = {}
+    offered: dict[str, str] = {}
     for e in tr.events:
+        if e["kind"] == "offer":
+            assert holder.get(e["hologram_id"]) == e["agent_id"]
+            offered[e["hologram_id"]] = e["detail"]
         if e["kind"] == "grant":
-            assert holder.get(e["hologram_id"], "") in ("", e["agent_id"])
+            old = holder.get(e["hologram_id"], "")
+            handed = old and offered.get(e["hologram_id"]) == e["agent_id"]
+            assert old in ("", e["agent_id"]) or (handed and e["detail"] == f"transferred from {old}")
             holder[e["hologram_id"]] = e["agent_id"]
+            offered.pop(e["hologram_id"], None)
         elif e["kind"] == "release":
             holder.pop(e["hologram_id"], None)
     assert {e["agent_id"] for e in grants} & {"r1", "r2"}
@@ -93,7 +101,9 @@ def _robot_only(
     sc = load_scenario(scenario)
     rec = ls.add(Recorder, "recorder")
     agent = None
-    for spec in game_nodes(sc, scenario, referee=False):
+    # the paper text's rule, and no human to hand over to: the robot delivers to the table
+    robot = {"rule": "occluded-then-cost", "delivery": "table"}
+    for spec in game_nodes(sc, scenario, referee=False, agent_params=robot):
         if spec.kind in kinds:
             node = ls.add(node_class(spec.kind), spec.id, spec.params)
             if spec.kind == "robot-agent":
@@ -189,5 +199,5 @@ def test_the_robot_plans_on_the_headsets_spatial_mesh_without_a_map() -> None:
     tr = run_game(sc, "compact-1h1r", seed=4, agent_params=agent)
     assert tr.reason == "complete"
     assert tr.agent_counters["agent-r1"].get("meshes", 0) >= 1  # it did build its grid from the mesh
-    assert any(a == "r1" for a in tr.collected_by.values())
+    assert any(e["kind"] == "grant" and e["agent_id"] == "r1" for e in tr.events)  # and it fetched some
     assert tr.conflicts == 0 and tr.foreign_moves == 0
