@@ -32,13 +32,9 @@ journaled): the winner gets its ``OwnershipGrant``, every other candidate an
 ``reason="pending"`` and no owner; a claim sent again then gets the decision
 (:class:`sarw_edge.manipulation.ClaimClient` handles every case).
 
-**Hand-over**: the holder offers a hologram to a named agent on
-``coord/offer/<id>`` (``to_agent`` empty withdraws); the offer is published on
-``coord/ownership/<id>``. The named agent accepts on ``coord/accept/<id>`` and
-ownership passes to it at once (the grant is published with the new holder;
-the old holder's :class:`~sarw_edge.manipulation.ClaimClient` reads it as
-TRANSFERRED). Until then the hologram stays the holder's: no third agent can
-claim it (:mod:`sarw_edge.coordinator.core`).
+**Hand-over**: the holder offers on ``coord/offer/<id>`` (published on
+``coord/ownership/<id>``); the named agent accepts on ``coord/accept/<id>`` and
+ownership passes at once; until then no third agent can claim it.
 
 **Models**: list files or game model names in ``models`` (stored at start),
 or send a ``ModelBlob`` to ``coord/upload/<hash>`` (the hash is checked and

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from sarw_edge.errors import ConfigError
-from sarw_edge.kinds.robot_agent import Delivery
+from sarw_edge.kinds._robot_agent_params import Delivery
 from sarw_edge.planning.priority import TaskPriority
 from sarw_edge.sim.traits import IDEAL_ROBOT, RobotTraits, sample_robot_traits
 

@@ -21,7 +21,10 @@ from sarw_edge.apps.study.models import DEFAULT_MODEL, MODELS
 from sarw_edge.apps.study.study import welch
 from sarw_edge.apps.study.sweep import DEFAULT, DEFAULT_LEVEL, FACTORS, Cell
 
-PAPER = {"human": {"mean_s": 202.0, "median_s": 206.0}, "human_robot": {"mean_s": 135.0, "median_s": 134.0}, "n": 10}
+PAPER: dict[str, dict[str, float]] = {
+    "human": {"mean_s": 202.0, "median_s": 206.0},
+    "human_robot": {"mean_s": 135.0, "median_s": 134.0},
+}
 
 
 def times_of(records: list[dict[str, Any]], limit: float) -> list[float]:
@@ -158,8 +161,8 @@ def report(sweep: dict[str, Any], figures: dict[str, str], fig_dir: str, limit: 
     a("")
     a("The models (`--robot-model`, `sarw_edge/apps/study/models.py`):")
     a("")
-    for m in MODELS.values():
-        a(f"* `{m.name}`: {m.description}.")
+    for rm in MODELS.values():
+        a(f"* `{rm.name}`: {rm.description}.")
     a("")
     ratio = sd["mean"] / sh["mean"] if h and d else math.nan
     a(
