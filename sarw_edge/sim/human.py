@@ -448,19 +448,42 @@ class HumanAgent:
         pitch = math.atan2(d[2], math.hypot(d[0], d[1]))
         self.task = _Task(mode, target=np.asarray(target, dtype=np.float64), gaze=[(yaw, pitch)], **kw)  # type: ignore[arg-type]
 
-    def _plan(self, goal: tuple[float, float], around_bodies: bool = False) -> list[tuple[float, float]]:
+    def _plan(
+        self, goal: tuple[float, float], around_bodies: bool = False, start: tuple[float, float] | None = None
+    ) -> list[tuple[float, float]]:
         s = self.state
         grid = self.grid
         if around_bodies and self.bodies:
             grid = grid.with_discs([(b.x, b.y, b.clearance) for b in self.bodies])
-        path = self.planner.plan(grid, (s.x, s.y), goal)
+        path = self.planner.plan(grid, start or (s.x, s.y), goal)
         return [(float(p[0]), float(p[1])) for p in path.waypoints[1:]]
 
+    def _escape(self) -> tuple[float, float] | None:
+        """Inside a body's clearance (it came up to us): the spot just outside
+        it, straight away from it; None when clear of every body."""
+        s = self.state
+        inside = [b for b in self.bodies if math.hypot(b.x - s.x, b.y - s.y) < b.clearance + 0.05]
+        if not inside:
+            return None
+        b = min(inside, key=lambda b: math.hypot(b.x - s.x, b.y - s.y) - b.clearance)
+        d = max(math.hypot(s.x - b.x, s.y - b.y), 1e-6)
+        away = (
+            ((s.x - b.x) / d, (s.y - b.y) / d)
+            if d > 1e-5
+            else (math.cos(s.walk_yaw + math.pi), math.sin(s.walk_yaw + math.pi))
+        )
+        step = b.clearance + 0.1 - d
+        spot = (s.x + away[0] * step, s.y + away[1] * step)
+        return spot if self.grid.is_free_xy(*spot) else None
+
     def _replan_around(self) -> None:
-        """Blocked by a body: the same goal, around the bodies (stay put if there is no way)."""
+        """Blocked by a body: the same goal, around the bodies, first stepping
+        out of a body's clearance when inside it (stay put if there is no way)."""
         self.blocked_for = 0.0
+        escape = self._escape()
         with contextlib.suppress(PlanningError):
-            self.task.path = self._plan(self.task.path[-1], around_bodies=True)
+            path = self._plan(self.task.path[-1], around_bodies=True, start=escape)
+            self.task.path = ([escape] if escape is not None else []) + path
 
     # ------------------------------------------------------------------ hand-over
 
