@@ -236,20 +236,23 @@ def _model_time(T: dict[str, list[float]], cells: list[Cell], model: str) -> flo
 
 def _disagreement(sd: dict[str, float], sh: dict[str, float], T: dict[str, list[float]], cells: list[Cell]) -> str:
     lines = []
-    for label, s, paper in (("Human", sh, 202.0), ("Human+Robot", sd, 135.0)):
+    verdict = {}
+    for label, s, paper, med in (("Human", sh, 202.0, 206.0), ("Human+Robot", sd, 135.0, 134.0)):
         if s["n"] == 0:
             continue
         inside = s["lo"] <= paper <= s["hi"]
         where = "inside" if inside else ("below" if s["hi"] < paper else "above")
+        verdict[label] = where
         lines.append(
             f"* **{label}**: the paper's mean {paper:.0f} s is {where} our 95% interval "
-            f"({_fmt(s['lo'])} - {_fmt(s['hi'])} s, mean {_fmt(s['mean'])} s)."
+            f"({_fmt(s['lo'])} - {_fmt(s['hi'])} s, mean {_fmt(s['mean'])} s); its median {med:.0f} s, ours "
+            f"{_fmt(s['median'])} s."
         )
     if sd["n"]:
         parts = []
         for m, what in (
             ("paper-ideal-traits", "the navigation stack's speed, accelerations, delays and dwells"),
-            ("paper-table", "the hand-over (the human carrying what the robot brings)"),
+            ("paper-table", "the hand-over (the human carrying what the robot brings, instead of the robot)"),
             ("paper-rule", "the prototype's rule (leaving easy holograms to the human)"),
         ):
             mt = _model_time(T, cells, m)
@@ -257,15 +260,32 @@ def _disagreement(sd: dict[str, float], sh: dict[str, float], T: dict[str, list[
                 parts.append(f"{what}: {_fmt(sd['mean'] - mt)} s (`{m}`: {_fmt(mt)} s)")
         if parts:
             lines.append(
-                "* What each assumption of the default costs the Human+Robot group (default minus the model "
-                "without it): " + "; ".join(parts) + "."
+                "* What each assumption of the default costs the Human+Robot group (the default's mean minus "
+                "the mean of the model without it; negative: the assumption saves time): " + "; ".join(parts) + "."
             )
-    lines.append(
-        "* Read with the modelling assumptions below: where our Human+Robot group is faster than the paper's, "
-        "the likeliest causes are the simulated human's search (it scans the room systematically and never "
-        "forgets a hologram it saw) and a robot that never fails a pick or a localisation; where slower, a "
-        "human who stops searching to walk to the robot for every hand-over."
-    )
+    hr = verdict.get("Human+Robot")
+    if hr == "below":
+        lines.append(
+            "* Our Human+Robot group is faster than the paper's. The assumptions that would explain it, most "
+            "likely first: (1) the simulated human's search is systematic and its memory perfect (it never "
+            "looks at the same place twice, never forgets a hologram it saw, never hesitates over the "
+            "HoloLens gestures beyond the grab and release times), which the Human group's agreement with the "
+            "paper does not test, since a human alone is slowed mostly by walking; (2) the robot never fails: "
+            "no lost localisation, no failed or repeated pick, no recovery behaviour of move_base, no "
+            "operator; (3) the hand-over costs the human only a walk of a metre or two and a grab, where a "
+            "participant meeting a robot for the first time may wait for it, or watch it."
+        )
+    elif hr == "above":
+        lines.append(
+            "* Our Human+Robot group is slower than the paper's. The assumptions that would explain it: the "
+            "simulated human interrupts its own search for every hand-over and walks up to the robot, and "
+            "the robot waits for a VPT and for its dwell before every pick and offer."
+        )
+    elif hr == "inside":
+        lines.append(
+            "* The paper's Human+Robot mean lies within our interval: the default model is consistent with the "
+            "paper's group mean, within what ten trials can tell."
+        )
     return "\n".join(lines)
 
 
