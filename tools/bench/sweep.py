@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import tempfile
 import time
@@ -28,6 +29,7 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=30.0)
     ap.add_argument("--workers", type=int, default=0, help="0: every core")
     ns = ap.parse_args()
+    logging.basicConfig(level=logging.ERROR)  # the nodes' rejections are counted, not printed
     cells = [DEFAULT, Cell(factor="robots", level="0", robots=0)]
     workers = ns.workers or os.cpu_count() or 1
     rates = {}
