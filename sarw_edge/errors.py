@@ -15,7 +15,9 @@
     ├── ModelError               a hologram model that cannot be loaded or is too large
     ├── CoordinatorError         a request the coordinator cannot take
     ├── GatewayError             a rosbridge message the gateway cannot take
-    └── PlanningError            no path, no reachable goal
+    ├── PlanningError            no path, no reachable goal
+    ├── BridgeError              a ROS 2 message the ros2-bridge refuses (or ROS 2 not installed)
+    └── RecordingError           an MCAP recording that cannot be written or read (file, offset)
 
 Every error names the field (or key, or file and line), what was expected and
 what came. Foreign exceptions are translated at the boundary with ``raise ...
@@ -111,3 +113,31 @@ class GatewayError(SarwError):
 
 class PlanningError(SarwError):
     cause = "planning"
+
+
+class BridgeError(SarwError):
+    """A ROS 2 message the bridge cannot take: names the message field, what
+    was expected and what came; ``cause`` is counted per cause."""
+
+    cause = "ros2"
+
+    def __init__(self, field: str, expected: str, actual: object, *, cause: str | None = None) -> None:
+        shown = actual if isinstance(actual, str) else repr(actual)
+        if len(shown) > 120:
+            shown = shown[:117] + "..."
+        super().__init__(f"field {field!r}: expected {expected}, got {shown}", field=field, cause=cause or field)
+        self.expected = expected
+        self.actual = actual
+
+
+class RecordingError(SarwError):
+    """A recording that cannot be written (the disk refused bytes) or read
+    (truncated, corrupted): names the file and the byte ``offset``."""
+
+    cause = "recording"
+
+    def __init__(
+        self, message: str, *, field: str | None = None, cause: str | None = None, offset: int | None = None
+    ) -> None:
+        super().__init__(message, field=field, cause=cause)
+        self.offset = offset

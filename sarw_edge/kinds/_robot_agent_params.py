@@ -4,10 +4,14 @@ has the behaviour they steer)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
+from sarw_edge.errors import ConfigError
+from sarw_edge.params import file_param
 from sarw_edge.planning import TaskPriority
+from sarw_edge.workspace.files import is_scenario_source, load_game, load_map
+from sarw_edge.workspace.game import Game
 
 
 class Phase(StrEnum):
@@ -29,6 +33,26 @@ class Delivery(StrEnum):
     TABLE = "table"
 
 
+def _check_map(value: str, p: RobotAgentParams) -> None:
+    if value:
+        load_map(value, p.mesh_up)
+    elif p.map_source == "map":
+        raise ConfigError("map: needed with map_source 'map'", field="map")
+
+
+def _check_game(value: str, p: RobotAgentParams) -> None:
+    game_of(p)
+
+
+def game_of(p: RobotAgentParams) -> Game:
+    """The game file's game, or the map's when the map is a scenario."""
+    if p.game:
+        return load_game(p.game)
+    if p.map and is_scenario_source(p.map):
+        return load_game(p.map)
+    raise ConfigError(f"game: needed: the map {p.map!r} is not a scenario, so it names no game", field="game")
+
+
 @dataclass(frozen=True)
 class RobotAgentParams:
     """``sphere_radius``: the robot's circumscribed sphere for the interaction
@@ -36,7 +60,12 @@ class RobotAgentParams:
     the map that block the base (floor excluded, up to the robot's top)."""
 
     robot_id: str = "r1"
-    map: str = "paper-1h1r"
+    #: a map_server YAML, a mesh file or a scenario (see the module docstring)
+    map: str = file_param("paper-1h1r", _check_map, names=True)
+    #: a game file or a scenario; empty: the map's
+    game: str = file_param("", _check_game, names=True)
+    #: which axis of a mesh map is up: auto (y for glTF, z otherwise), y or z
+    mesh_up: str = "auto"
     rate_hz: float = 5.0
     rule: TaskPriority = TaskPriority.HARDEST_NEAREST
     #: the cost from which a hologram is costly for the humans (rule hardest-nearest)
@@ -57,10 +86,8 @@ class RobotAgentParams:
     reach_margin: float = 0.03
     #: act only after a ``game/events`` ``start`` (a game's rule), else at once
     wait_for_start: bool = False
-    #: "map" or "spatial-mesh" (see the module docstring)
+    #: "map", "spatial-mesh" or "topic" (see the module docstring)
     map_source: str = "map"
-    #: the drop table ``[cx, cy, sx, sy, height, yaw_deg]``; empty: the map's
-    table: list[float] = field(default_factory=list)
     delivery: Delivery = Delivery.HANDOVER
     #: the personal-distance zone (Hall 1966: 0.46-1.2 m): close enough for the
     #: human to step up and take it; a modelling choice

@@ -27,10 +27,13 @@ base never drives closer to another body than its clearance (the radii plus
 can still stop short of a body ahead (a bumper and a costmap in one); the
 humans' bodies are their true positions (``sim/human/*/truth``), the other
 robots' their true ones (``sim/robot/*/truth``, RobotPose at ``pose_hz``,
-which every simulated robot publishes). ``motion`` records ``(t, x, y, yaw, v, w)`` of
+which every simulated robot publishes). ``motion_log`` records ``(t, x, y, yaw, v, w)`` of
 the true base at every step.
 
-Every rate comes from the device file.
+Every rate comes from the device file. With ``motion: bus`` the base is
+someone else's (a ROS 2 robot through the ``ros2-bridge``): the node takes
+the robot's pose from ``robot/<id>/pose``, moves nothing and publishes only
+the person detector's keypoints (there are no rendered people to detect).
 """
 
 from __future__ import annotations
@@ -95,6 +98,8 @@ class SimRobotParams:
     human_margin: float = 0.35
     #: another robot drives at most 0.7 m/s and reports at 5 Hz: 0.14 m
     robot_margin: float = 0.15
+    #: "own": simulate the base and its sensors; "bus": only the detector, at the pose on the bus
+    motion: str = "own"
 
 
 class SimRobot(Node[SimRobotParams]):
@@ -107,6 +112,8 @@ class SimRobot(Node[SimRobotParams]):
             raise ConfigError(f"rate_hz: expected > 0, got {p.rate_hz}", field="rate_hz")
         if len(p.camera_mount) != 6:
             raise ConfigError(f"camera_mount: expected 6 numbers, got {p.camera_mount}", field="camera_mount")
+        if p.motion not in ("own", "bus"):
+            raise ConfigError(f"motion: expected 'own' or 'bus', got {p.motion!r}", field="motion")
         self.world = World.build(load_scenario(p.scenario))
         if p.start:
             if len(p.start) != 3:
@@ -142,10 +149,14 @@ class SimRobot(Node[SimRobotParams]):
         self._due = {"pose": now, "camera": now, "keypoints": now, "static": now}
         self._last = now
         self.trace: list[tuple[float, float, float]] = []
-        self.motion: list[tuple[float, float, float, float, float, float]] = []
+        self.motion_log: list[tuple[float, float, float, float, float, float]] = []
         self.loc_err = np.zeros(3)  # x, y, yaw of the localiser's error
         self.others: dict[str, tuple[float, float]] = {}
-        self.subscribe(self.key("robot.cmd", robot_id=p.robot_id), RobotCommand, self.on_cmd)
+        self.bus_pose: np.ndarray | None = None
+        if p.motion == "bus":
+            self.subscribe(self.key("robot.pose", robot_id=p.robot_id), RobotPose, self.on_pose, latest=True)
+        else:
+            self.subscribe(self.key("robot.cmd", robot_id=p.robot_id), RobotCommand, self.on_cmd)
         self.subscribe(self.pattern("sim.human"), HeadPose, self.on_head)
         if p.avoid_bodies:
             self.subscribe(self.pattern("sim.robot"), RobotPose, self.on_other, latest=True)
@@ -157,6 +168,9 @@ class SimRobot(Node[SimRobotParams]):
         else:
             self.base.drive(cmd.linear, cmd.angular)
         self.count("commands")
+
+    def on_pose(self, key: str, frame: RobotPose) -> None:
+        self.bus_pose = matrix_from_pose_msg(frame.pose)
 
     def on_head(self, key: str, frame: HeadPose) -> None:
         self.heads[frame.human_id] = matrix_from_pose_msg(frame.pose)
@@ -202,6 +216,10 @@ class SimRobot(Node[SimRobotParams]):
 
     def tick(self, now: float) -> None:
         p = self.params
+        if p.motion == "bus":
+            if self.bus_pose is not None:
+                self._detect(now, self.bus_pose @ self.T_base_cam)
+            return
         dt = now - self._last
         if p.avoid_bodies:
             self._cap_speed()
@@ -209,7 +227,7 @@ class SimRobot(Node[SimRobotParams]):
         self._localise(dt)
         self._last = now
         b = self.base
-        self.motion.append((now, b.x, b.y, b.yaw, b.v, b.w))
+        self.motion_log.append((now, b.x, b.y, b.yaw, b.v, b.w))
         T = self.T_map_base()
         rid = p.robot_id
         if self._every("pose", p.pose_hz, now):
@@ -259,6 +277,11 @@ class SimRobot(Node[SimRobotParams]):
         T_map_cam = T @ self.T_base_cam
         if self._every("camera", p.camera_hz, now):
             self._publish_camera(now, T_map_cam)
+        self._detect(now, T_map_cam)
+
+    def _detect(self, now: float, T_map_cam: np.ndarray) -> None:
+        p = self.params
+        rid = p.robot_id
         if self._every("keypoints", p.keypoints_hz, now) and self.heads:
             dets = detect_heads(self.caster, self.camera, T_map_cam, self.heads, self.rng, p.keypoint_noise_m)
             self.publish(

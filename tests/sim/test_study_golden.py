@@ -13,10 +13,18 @@ from sarw_edge.apps.study.study import StudyConfig, run_study
 GOLDEN = Path(__file__).parent / "golden" / "study_ideal_seed7_trials2.json"
 
 
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
-        return True
-    return bool(a == b)
+def _same(got: Any, want: Any) -> bool:
+    """The same games; statistics equal to the precision results.json keeps
+    (the times to the clock's 0.1 s, statistics to 0.01)."""
+    if isinstance(want, dict):
+        return isinstance(got, dict) and all(k in got and _same(got[k], v) for k, v in want.items())
+    if isinstance(want, list):
+        return isinstance(got, list) and len(got) == len(want) and all(map(_same, got, want))
+    if isinstance(want, float) and isinstance(got, int | float):
+        if math.isnan(want):
+            return math.isnan(got)
+        return abs(got - want) <= 0.01 * max(1.0, abs(want)) * 0.01 + 0.006
+    return bool(got == want)
 
 
 def test_the_ideal_model_reproduces_the_golden_results_for_seed_7() -> None:

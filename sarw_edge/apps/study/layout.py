@@ -79,6 +79,7 @@ def game_nodes(
     robot_params: dict[str, tuple[dict[str, Any], dict[str, Any]]] | None = None,
     human_params: dict[str, Any] | None = None,
     headset: str = "",
+    referee_params: dict[str, Any] | None = None,
 ) -> list[NodeSpec]:
     """The nodes of one game. ``scenario_ref`` is how nodes load the scenario
     (a built-in name or a path). ``aligned_headsets``: the headsets publish
@@ -88,8 +89,9 @@ def game_nodes(
     robot id -> (robot agent, simulated base) parameters of the robot model
     (:mod:`sarw_edge.apps.study.models`); ``human_params`` go to every
     simulated human; ``headset`` (``hololens1``/``hololens2``, "" the nodes'
-    default) to the humans and the VPT worker; ``agent_params`` override the
-    robot agents' parameters last."""
+    default) to the humans and the VPT worker; ``agent_params`` and
+    ``referee_params`` override the robot agents' and the referee's parameters
+    last."""
     extra_h = dict(human_params or {})
     extra_v: dict[str, Any] = {}
     if headset:
@@ -185,11 +187,12 @@ def game_nodes(
                 "game-referee",
                 "referee",
                 {
-                    "scenario": scenario_ref,
+                    "game": scenario_ref,
                     "rate_hz": rates.referee_hz,
                     "print_progress": print_progress,
                     "finish": finish,
                     "time_limit_s": time_limit_s,
+                    **(referee_params or {}),
                 },
             )
         )
