@@ -51,7 +51,7 @@ def test_robot_agent_plays_from_a_device_files_map_and_game(lab: Path, map_file:
     tr = run_game(sc, SCENARIO, seed=1, agent_params=agent.params, referee_params=referee.params)
     assert tr.reason == "complete"
     assert sorted(tr.collected_by) == sorted(h.id for h in sc.holograms)
-    assert any(a == "r1" for a in tr.collected_by.values())
+    assert any(e["kind"] == "grant" and e["agent_id"] == "r1" for e in tr.events)  # it fetched (and handed over)
     assert tr.agent_counters["agent-r1"].get(f"map_{kind}") == 1  # it planned on that map
     assert tr.conflicts == 0 and tr.foreign_moves == 0
 
