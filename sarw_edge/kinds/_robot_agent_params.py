@@ -84,7 +84,8 @@ class RobotAgentParams:
     vpt_stale_s: float = 3.0
     #: metres inside the interaction distance that the approach spot keeps
     reach_margin: float = 0.03
-    #: act only after a ``game/events`` ``start`` (a game's rule), else at once
+    #: act only once the game started (a ``game/events`` ``start``, or the
+    #: referee's ``game/state`` for a robot that starts mid-game), else at once
     wait_for_start: bool = False
     #: "map", "spatial-mesh" or "topic" (see the module docstring)
     map_source: str = "map"

@@ -34,6 +34,7 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/coord/snapshot                   queryable: -> HologramStates(snapshot)
     sarw/<ws>/coord/ownership/<hologram_id>    OwnershipGrant | OwnershipRelease events
     sarw/<ws>/coord/upload/<model_hash>        queryable: ModelBlob -> Reply (store a model)
+    sarw/<ws>/coord/epoch/<epoch>              liveliness token of the coordinator's incarnation
     sarw/<ws>/holograms/move/<source_id>       HologramMoves (many moves by their holders, batched)
     sarw/<ws>/live/<device_id>/<node_id>/<incarnation>   liveliness token
     sarw/<ws>/health/<device_id>/<node_id>     NodeHealth
@@ -41,6 +42,8 @@ Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``)::
     sarw/<ws>/ros/<topic...>                   RosMessage (rosbridge pass-through)
     sarw/<ws>/ros_srv/<service...>             queryable: RosServiceCall -> RosServiceResponse (rosbridge services)
     sarw/<ws>/game/events                      GameEvent
+    sarw/<ws>/game/state                       queryable: -> GameState (the referee)
+    sarw/<ws>/device/<device_id>/report        queryable: -> DeviceReport (the supervisor)
     sarw/<ws>/sim/human/<human_id>/truth       HeadPose in map: a simulated human's true head (simulation only)
 """
 
@@ -93,6 +96,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "coord.accept": ("coord/accept/{hologram_id}", ("ownership_accept", "ownership_grant", "ownership_refusal")),
     "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release", "ownership_offer")),
     "coord.upload": ("coord/upload/{model_hash}", ("model_blob", "reply")),
+    "coord.epoch": ("coord/epoch/{epoch}", ()),
     "holograms.move": ("holograms/move/{source_id}", ("hologram_moves",)),
     "live": ("live/{device_id}/{node_id}/{incarnation}", ()),
     "health": ("health/{device_id}/{node_id}", ("node_health",)),
@@ -100,6 +104,8 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "ros": ("ros/{topic}", ("ros_message",)),
     "ros.service": ("ros_srv/{topic}", ("ros_service_call", "ros_service_response")),
     "game.events": ("game/events", ("game_event",)),
+    "game.state": ("game/state", ("game_state",)),
+    "device.report": ("device/{device_id}/report", ("device_report",)),
     "sim.human": ("sim/human/{human_id}/truth", ("head_pose",)),
     "sim.robot": ("sim/robot/{robot_id}/truth", ("robot_pose",)),
 }
@@ -367,3 +373,12 @@ def matches(keyexpr: str, key_: str) -> bool:
     """Whether the key ``key_`` is in the key expression ``keyexpr``: for a
     concrete key the same as :func:`intersects` and :func:`includes`."""
     return includes(str(keyexpr), str(key_))
+
+
+def epoch_of(token: str) -> int:
+    """The epoch named by a coordinator's ``coord/epoch/<n>`` token key."""
+    parsed = parse(token)
+    raw = parsed.ids.get("epoch", "")
+    if parsed.stream != "coord.epoch" or not raw.isdigit():
+        raise KeyExprError(f"key {token!r}: expected coord/epoch/<an integer>", field="epoch")
+    return int(raw)
