@@ -612,7 +612,10 @@ class RobotAgent(Node[RobotAgentParams]):
             self._claim(hid)
 
     def health_counters(self) -> dict[str, float]:
-        return {"phase_carry": float(self.phase is Phase.CARRY), "active": float(self.active)}
+        return {
+            "phase_carry": float(self.phase in (Phase.CARRY, Phase.DELIVER, Phase.OFFERING)),
+            "active": float(self.active),
+        }
 
 
 NODE = RobotAgent
