@@ -23,7 +23,8 @@ def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() ->
         specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
         nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
         agent = nodes["agent-r1"]
-        ls.run_until(until=lambda: agent.phase is Phase.CARRY, max_steps=2_000_000)
+        # carrying: to the table, or to the human for a hand-over (the default)
+        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
         carried = agent.carry.hologram_id
         t_kill = ls.clock.now()
         ls.kill("agent-r1")
@@ -43,6 +44,7 @@ def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() ->
         assert again.active and again.counters.get("game_joined_running") == 1.0
         ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
         assert referee.result.reason == "complete"
-        assert again.counters.get("delivered", 0.0) >= 1.0  # it played on
+        played_on = again.counters.get("delivered", 0.0) + again.counters.get("handed_over", 0.0)
+        assert played_on >= 1.0  # it played on
     finally:
         ls.close()
