@@ -1,7 +1,7 @@
 # The coordinator device: the authoritative hologram table (poses, ownership,
-# durable state in SQLite). Other devices connect to this one's endpoint; to
-# serve other machines, listen on tcp/0.0.0.0:7447 (or on a tls/ endpoint, its
-# certificates in a zenoh config file named by `zenoh: {config: FILE}`).
+# durable state in SQLite). Other devices on this machine connect to its
+# endpoint; between machines use the secure profile, deploy/lab/coordinator.yaml
+# (TLS with the workspace CA, access rules; README: "Across machines").
 workspace: lab
 device: coordinator
 zenoh:
@@ -12,3 +12,10 @@ nodes:
     kind: coordinator
     params:
       db: coordinator.sqlite     # relative to the directory sarw-edge up runs in
+      # a starting scene (a fresh journal takes it; an existing one wins over it):
+      # a headset app adds more with /sarw/spawn_hologram and takes them out with
+      # /sarw/remove_hologram (through the gateway, deploy/gateway.yaml)
+      holograms:
+        - {id: tomato, model: tomato, position: [1.0, 0.0, 0.8]}
+        - {id: apple, model: apple, position: [1.5, 0.5, 0.8]}
+        - {id: cabbage, model: cabbage, position: [2.0, -0.5, 0.0]}

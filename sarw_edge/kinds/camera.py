@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from sarw_edge.errors import ConfigError, ValidationError
 from sarw_edge.node.base import Node
+from sarw_edge.node.uses import Uses
 from sarw_edge.protocol.frames import CameraInfo, Image
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -107,6 +108,7 @@ def read_depth(path: Path) -> tuple[str, NDArray[Any]]:
 class Camera(Node[CameraParams]):
     KIND = "camera"
     Params = CameraParams
+    USES = Uses(publishes=("robot.color(robot_id)", "robot.depth(robot_id)", "robot.camera_info(robot_id)"))
 
     def start(self) -> None:
         p = self.params

@@ -3,17 +3,17 @@
 Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
 :class:`sarw_edge.store.Store` (durability). Keys (``<ws>`` the workspace)::
 
-    coord/claim/<id>      queryable  OwnershipClaim   -> OwnershipGrant | OwnershipRefusal
-    coord/release/<id>    queryable  OwnershipRelease -> Reply
-    coord/offer/<id>      queryable  OwnershipOffer   -> Reply   (the holder offers it to a named agent)
-    coord/accept/<id>     queryable  OwnershipAccept  -> OwnershipGrant | OwnershipRefusal
+    coord/claim/<id>/<agent>    queryable  OwnershipClaim   -> OwnershipGrant | OwnershipRefusal
+    coord/release/<id>/<agent>  queryable  OwnershipRelease -> Reply
+    coord/offer/<id>/<agent>    queryable  OwnershipOffer   -> Reply   (the holder offers it to a named agent)
+    coord/accept/<id>/<agent>   queryable  OwnershipAccept  -> OwnershipGrant | OwnershipRefusal
     coord/spawn/<id>      queryable  HologramSpawn    -> Reply
     coord/remove/<id>     queryable  HologramRemove   -> Reply
     coord/snapshot        queryable  (none)           -> HologramStates(snapshot=True)
     coord/upload/<hash>   queryable  ModelBlob        -> Reply   (store a model's bytes)
     model/<hash>          queryable  (none)           -> ModelBlob
-    hologram/<id>/move    subscribed HologramMove (applied from the holder only)
-    holograms/move/<src>  subscribed HologramMoves (many moves in one frame, same rule)
+    hologram/<id>/move/<agent>  subscribed HologramMove (applied from the holder only)
+    holograms/move/<agent>      subscribed HologramMoves (many moves of one agent, same rule)
     live/**               watched    liveliness tokens (leases)
     holograms/state       published  HologramStates: every change, batched per burst
                                      (at most one frame per batch_ms);
@@ -32,8 +32,8 @@ journaled): the winner gets its ``OwnershipGrant``, every other candidate an
 ``reason="pending"`` and no owner; a claim sent again then gets the decision
 (:class:`sarw_edge.manipulation.ClaimClient` handles every case).
 
-**Hand-over**: the holder offers on ``coord/offer/<id>`` (published on
-``coord/ownership/<id>``); the named agent accepts on ``coord/accept/<id>`` and
+**Hand-over**: the holder offers on ``coord/offer/<id>/<holder>`` (published on
+``coord/ownership/<id>``); the named agent accepts on ``coord/accept/<id>/<taker>`` and
 ownership passes at once; until then no third agent can claim it.
 
 **Models**: list files or game model names in ``models`` (stored at start),
@@ -98,6 +98,7 @@ from sarw_edge.holograms.cache import ModelCache
 from sarw_edge.holograms.game import GAME_MESHES
 from sarw_edge.holograms.model import HologramModel, content_hash, load_model
 from sarw_edge.node.base import Node
+from sarw_edge.node.uses import Uses
 from sarw_edge.params import file_param
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
@@ -195,6 +196,23 @@ def _reply(ans: ClaimAnswer | Ack | None) -> Ack:
 class CoordinatorNode(Node[CoordinatorParams]):
     KIND = "coordinator"
     Params = CoordinatorParams
+    USES = Uses(
+        publishes=("holograms.state", "hologram.state", "coord.ownership", "hologram.model"),
+        subscribes=("hologram.move", "holograms.move"),
+        answers=(
+            "coord.claim",
+            "coord.release",
+            "coord.offer",
+            "coord.accept",
+            "coord.spawn",
+            "coord.remove",
+            "coord.snapshot",
+            "coord.upload",
+            "model",
+        ),
+        watches=("live",),
+        tokens=("coord.epoch",),
+    )
 
     def start(self) -> None:
         p = self.params
@@ -474,13 +492,17 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self._expect(frame, OwnershipClaim, key)
         assert isinstance(frame, OwnershipClaim)
         ev = Claim(frame.hologram_id, frame.agent_id, frame.agent_kind, frame.token, frame.header.stamp, frame.priority)
-        return self._claim_reply(self.core.handle(ev, self.clock.now()), "coord.claim", frame.hologram_id)
+        return self._claim_reply(
+            self.core.handle(ev, self.clock.now()), "coord.claim", frame.hologram_id, frame.agent_id
+        )
 
     def _on_accept(self, key: str, frame: Frame | None) -> Replies | Deferred:
         self._expect(frame, OwnershipAccept, key)
         assert isinstance(frame, OwnershipAccept)
         ev = Accept(frame.hologram_id, frame.agent_id, frame.agent_kind, frame.token, frame.header.stamp)
-        return self._claim_reply(self.core.handle(ev, self.clock.now()), "coord.accept", frame.hologram_id)
+        return self._claim_reply(
+            self.core.handle(ev, self.clock.now()), "coord.accept", frame.hologram_id, frame.agent_id
+        )
 
     def _on_offer(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
         self._expect(frame, OwnershipOffer, key)
@@ -488,12 +510,12 @@ class CoordinatorNode(Node[CoordinatorParams]):
         ev = Offer(frame.hologram_id, frame.agent_id, frame.to_agent)
         return self._ack(key, _reply(self._run(self.core.handle(ev, self.clock.now()))))
 
-    def _claim_reply(self, effects: list[Effect], stream: str, hologram_id: str) -> Replies | Deferred:
+    def _claim_reply(self, effects: list[Effect], stream: str, hologram_id: str, agent_id: str) -> Replies | Deferred:
         """Run a claim's (or an accept's) effects; its reply (deferred while its window is open)."""
         ans = self._run(effects)
         if not isinstance(ans, ClaimAnswer):
             raise SarwError(f"coordinator: expected a claim answer, got {ans!r}")
-        rkey = self.key(stream, hologram_id=hologram_id)
+        rkey = self.key(stream, hologram_id=hologram_id, agent_id=agent_id)
         header = self.header(stream="claims")
         out: Frame
         if ans.result is ClaimResult.GRANTED:

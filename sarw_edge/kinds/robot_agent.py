@@ -79,6 +79,7 @@ from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.kinds._robot_agent_params import Delivery, Phase, RobotAgentParams, _check_map, game_of
 from sarw_edge.manipulation import Carry, CarryState, ClaimLink, ClaimStatus, ClaimView, GroundRule
 from sarw_edge.node.base import Node
+from sarw_edge.node.uses import GAME, TABLE, Uses, claims, offers
 from sarw_edge.planning import Candidate, OccupancyGrid, allocate, rank_targets
 from sarw_edge.planning.planner import planner_by_name
 from sarw_edge.planning.priority import combine_views
@@ -107,6 +108,26 @@ __all__ = ["NODE", "Delivery", "Phase", "RobotAgent", "RobotAgentParams", "game_
 class RobotAgent(Node[RobotAgentParams]):
     KIND = "robot-agent"
     Params = RobotAgentParams
+    USES = (
+        TABLE
+        + GAME
+        + claims("{robot_id}")
+        + offers("{robot_id}")
+        + Uses(
+            publishes=("robot.cmd(robot_id)", "hologram.move(agent_id={robot_id})"),
+            subscribes=(
+                "human.mesh",
+                "human.alignment",
+                "human.vpt.objects",
+                "robot.pose",
+                "robot.cmd",
+                "game.events",
+                "robot.map(robot_id)",
+                "robot.goal_status(robot_id)",
+            ),
+            queries=("model",),
+        )
+    )
 
     def start(self) -> None:
         p = self.params

@@ -38,6 +38,7 @@ from sarw_edge.kinds._game import GameWatch
 from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
 from sarw_edge.node.base import Node
+from sarw_edge.node.uses import GAME, TABLE, Uses, accepts, claims
 from sarw_edge.protocol.frames import AgentKind, HeadPose, RobotPose
 from sarw_edge.sim.bodies import Body
 from sarw_edge.sim.eyes import Eyes
@@ -71,6 +72,16 @@ class SimHumanParams:
 class SimHuman(Node[SimHumanParams]):
     KIND = "sim-human"
     Params = SimHumanParams
+    USES = (
+        TABLE
+        + GAME
+        + claims("{human_id}")
+        + accepts("{human_id}")
+        + Uses(
+            publishes=("sim.human(human_id)", "hologram.move(agent_id={human_id})"),
+            subscribes=("game.events", "sim.robot", "sim.human"),
+        )
+    )
 
     def start(self) -> None:
         p = self.params

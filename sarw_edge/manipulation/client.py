@@ -17,7 +17,11 @@ the coordinator's claim window settles. The decision is also published as an
 answered ``"pending"`` (a window that did not settle in time, an older
 coordinator), is sent again every ``retry_s`` and given up after
 ``timeout_s`` (status REFUSED, reason ``"timeout"``). A release of our
-hologram by the coordinator (lease ended, removed) makes it LOST.
+hologram by the coordinator (lease ended, removed) makes it LOST; so does a
+hologram state newer than our grant that names another owner or none
+(:meth:`ClaimClient.on_state`: the release event was missed, e.g. while our
+host was cut off and the coordinator ended the lease). Keys name the agent
+(``coord/claim/<hologram>/<agent>``, ``hologram/<hologram>/move/<agent>``).
 
 **Hand-over** (an atomic transfer in the coordinator)::
 
@@ -94,6 +98,9 @@ class ClaimView:
     reason: str = ""
     version: int = 0
     since: float = 0.0
+    #: the coordinator incarnation of ``version`` (versions compare as (epoch, version))
+    epoch: int = 0
+    #: the agent our hologram is offered to (status OFFERED)
     offered_to: str = ""
 
 
@@ -172,6 +179,9 @@ class ClaimClient:
         """Holograms with a claim waiting for its decision."""
         return list(self._retry_at)
 
+    def knows(self, hologram_id: str) -> bool:
+        return hologram_id in self._views
+
     def known(self) -> list[str]:
         """Every hologram this client has a view of."""
         return list(self._views)
@@ -193,11 +203,17 @@ class ClaimClient:
         frame = OwnershipClaim(
             self._header(now), hologram_id, self.agent_id, self.agent_kind, self.token, self.priority
         )
-        return Outgoing(hologram_id, keys.key(self.workspace, "coord.claim", hologram_id=hologram_id), frame)
+        return Outgoing(
+            hologram_id, keys.key(self.workspace, "coord.claim", hologram_id=hologram_id, agent_id=self.agent_id), frame
+        )
 
     def _accept_frame(self, hologram_id: str, now: float) -> Outgoing:
         frame = OwnershipAccept(self._header(now), hologram_id, self.agent_id, self.agent_kind, self.token)
-        return Outgoing(hologram_id, keys.key(self.workspace, "coord.accept", hologram_id=hologram_id), frame)
+        return Outgoing(
+            hologram_id,
+            keys.key(self.workspace, "coord.accept", hologram_id=hologram_id, agent_id=self.agent_id),
+            frame,
+        )
 
     def claim(self, hologram_id: str, now: float) -> Outgoing:
         """Start claiming ``hologram_id`` (PENDING until an answer decides). A
@@ -222,7 +238,9 @@ class ClaimClient:
         if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
             self._views[hologram_id] = replace(v, status=ClaimStatus.OFFERED, offered_to=to_agent, since=now)
         frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, to_agent)
-        return Outgoing(hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id), frame)
+        return Outgoing(
+            hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id, agent_id=self.agent_id), frame
+        )
 
     def withdraw(self, hologram_id: str, now: float) -> Outgoing:
         """Take an offer back: ours again (GRANTED), unless it was accepted meanwhile."""
@@ -230,11 +248,17 @@ class ClaimClient:
         if v.status is ClaimStatus.OFFERED:
             self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", since=now)
         frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, "")
-        return Outgoing(hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id), frame)
+        return Outgoing(
+            hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id, agent_id=self.agent_id), frame
+        )
 
     def _release_frame(self, hologram_id: str, now: float, r: _PendingRelease) -> Outgoing:
         frame = OwnershipRelease(self._header(now), hologram_id, self.agent_id, r.pose, r.reason)
-        return Outgoing(hologram_id, keys.key(self.workspace, "coord.release", hologram_id=hologram_id), frame)
+        return Outgoing(
+            hologram_id,
+            keys.key(self.workspace, "coord.release", hologram_id=hologram_id, agent_id=self.agent_id),
+            frame,
+        )
 
     def release(self, hologram_id: str, now: float, pose: Pose | None = None, reason: str = "") -> Outgoing:
         """Put ``hologram_id`` down (at ``pose``, else where it is), or withdraw a
@@ -304,7 +328,7 @@ class ClaimClient:
         """The newest move of each hologram still held, made while the
         coordinator was gone, with its key: publish them once it is back."""
         out = [
-            (keys.key(self.workspace, "hologram.move", hologram_id=hid), m)
+            (keys.key(self.workspace, "hologram.move", hologram_id=hid, agent_id=self.agent_id), m)
             for hid, m in self._held_moves.items()
             if self.status(hid) in (ClaimStatus.GRANTED, ClaimStatus.OFFERED)
         ]
@@ -335,7 +359,7 @@ class ClaimClient:
         for _key, f in replies:
             if isinstance(f, OwnershipGrant) and f.hologram_id == hologram_id:
                 if f.agent_id == self.agent_id:
-                    return self._set(hologram_id, ClaimStatus.GRANTED, f.agent_id, "", f.version, now)
+                    return self._set(hologram_id, ClaimStatus.GRANTED, f.agent_id, "", f.version, now, f.epoch)
                 return self._set(hologram_id, ClaimStatus.REFUSED, f.agent_id, "held", 0, now)
             if isinstance(f, OwnershipRefusal) and f.hologram_id == hologram_id:
                 if f.reason == "pending" and not f.owner:
@@ -391,7 +415,9 @@ class ClaimClient:
                 return self._set(frame.hologram_id, ClaimStatus.TRANSFERRED, frame.agent_id, "transferred", 0, now)
             if v.status is ClaimStatus.PENDING:
                 if frame.agent_id == self.agent_id and frame.token == self.token:
-                    return self._set(frame.hologram_id, ClaimStatus.GRANTED, frame.agent_id, "", frame.version, now)
+                    return self._set(
+                        frame.hologram_id, ClaimStatus.GRANTED, frame.agent_id, "", frame.version, now, frame.epoch
+                    )
                 if frame.agent_id != self.agent_id:
                     return self._set(frame.hologram_id, ClaimStatus.REFUSED, frame.agent_id, "held", 0, now)
             if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED) and frame.agent_id != self.agent_id:
@@ -407,6 +433,32 @@ class ClaimClient:
                 return self._set(frame.hologram_id, ClaimStatus.RELEASED, "", frame.reason, 0, now)
         return None
 
+    def on_state(self, state: HologramState, epoch: int, now: float) -> ClaimView | None:
+        """Read a hologram state of the coordinator (incarnation ``epoch``); the
+        new view when it shows that a hologram we hold, or release, is no longer ours."""
+        v = self._views.get(state.hologram_id)
+        if v is None or (epoch, state.version) <= (v.epoch, v.version) or state.owner == self.agent_id:
+            return None
+        if v.status is ClaimStatus.OFFERED and state.owner == v.offered_to and not state.removed:
+            # the accept's grant event was missed: the state shows the hand-over
+            return self._set(
+                state.hologram_id, ClaimStatus.TRANSFERRED, state.owner, "transferred", state.version, now, epoch
+            )
+        if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
+            reason = "removed" if state.removed else "lease ended"
+            return self._set(state.hologram_id, ClaimStatus.LOST, state.owner, reason, state.version, now, epoch)
+        if v.status is ClaimStatus.RELEASING:
+            # our release was applied if the hologram lies where we put it
+            # down; else the lease had ended first and it lies where it was then
+            r = self._releases.get(state.hologram_id)
+            put = r.pose if r is not None else None
+            if put is not None and not _same_place(put, state.pose):
+                return self._set(
+                    state.hologram_id, ClaimStatus.LOST, state.owner, "lease ended", state.version, now, epoch
+                )
+            return self._set(state.hologram_id, ClaimStatus.RELEASED, "", "released", state.version, now, epoch)
+        return None
+
     def forget(self, hologram_id: str) -> None:
         self._views.pop(hologram_id, None)
         self._retry_at.pop(hologram_id, None)
@@ -414,8 +466,10 @@ class ClaimClient:
         self._releases.pop(hologram_id, None)
         self._held_moves.pop(hologram_id, None)
 
-    def _set(self, hid: str, status: ClaimStatus, owner: str, reason: str, version: int, now: float) -> ClaimView:
-        v = ClaimView(hid, status, owner, reason, version, now)
+    def _set(
+        self, hid: str, status: ClaimStatus, owner: str, reason: str, version: int, now: float, epoch: int = 0
+    ) -> ClaimView:
+        v = ClaimView(hid, status, owner, reason, version, now, epoch)
         self._views[hid] = v
         if status is not ClaimStatus.PENDING:
             self._retry_at.pop(hid, None)
@@ -425,3 +479,7 @@ class ClaimClient:
         if status not in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
             self._held_moves.pop(hid, None)
         return v
+
+
+def _same_place(a: Pose, b: Pose, tol_m: float = 1e-3) -> bool:
+    return all(abs(float(x) - float(y)) <= tol_m for x, y in zip(a.position, b.position, strict=True))

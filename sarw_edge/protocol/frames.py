@@ -501,7 +501,7 @@ class OwnershipRefusal(Frame):
 @frame("ownership_offer")
 class OwnershipOffer(Frame):
     """The holder ``agent_id`` offers a hologram to ``to_agent`` (a hand-over;
-    empty: withdraws its offer). Sent to ``coord/offer/<id>`` (answered with a
+    empty: withdraws its offer). Sent to ``coord/offer/<id>/<holder>`` (answered with a
     Reply) and published by the coordinator on ``coord/ownership/<id>``."""
 
     header: Header
@@ -513,7 +513,7 @@ class OwnershipOffer(Frame):
 
 @frame("ownership_accept")
 class OwnershipAccept(Frame):
-    """``agent_id`` takes the hologram offered to it (``coord/accept/<id>``,
+    """``agent_id`` takes the hologram offered to it (``coord/accept/<id>/<taker>``,
     answered like a claim: OwnershipGrant or OwnershipRefusal). ``token`` as
     in a claim: the new holder's lease."""
 

@@ -51,9 +51,13 @@ def test_times_and_defaults() -> None:
     assert rosmsg.parse_time({"sec": 3, "nanosec": 1}) == pytest.approx(3.000000001)
     assert rosmsg.parse_time(None) == 0.0 and rosmsg.parse_time(2.5) == 2.5
     assert rosmsg.time_msg(3.25, TimeStyle.ROS1) == {"secs": 3, "nsecs": 250_000_000}
-    # a default-constructed Pose (all zero quaternion) is the identity
-    assert rosmsg.stamped_pose_from_msg("geometry_msgs/Pose", {}, Axes.ROS).pose == Pose()
+    # a Pose of defaults (an all-zero quaternion) is no pose
+    with pytest.raises(ConversionError, match="all zeros"):
+        rosmsg.stamped_pose_from_msg("geometry_msgs/Pose", {}, Axes.ROS)
+    assert rosmsg.stamped_pose_from_msg("geometry_msgs/Pose", {"orientation": {"w": 1.0}}, Axes.ROS).pose == Pose()
     with pytest.raises(ConversionError, match="unit quaternion"):
+        rosmsg.stamped_pose_from_msg("geometry_msgs/Pose", {"orientation": {"x": 1.2, "w": 1.2}}, Axes.ROS)
+    with pytest.raises(ConversionError, match=r"\[-1.5, 1.5\]"):
         rosmsg.stamped_pose_from_msg("geometry_msgs/Pose", {"orientation": {"x": 5.0, "w": 5.0}}, Axes.ROS)
     with pytest.raises(ConversionError, match=r"position.*'x'"):
         rosmsg.stamped_pose_from_msg("geometry_msgs/Pose", {"position": {"x": "a"}}, Axes.ROS)
@@ -144,7 +148,7 @@ def test_mapping_resolves_templates_and_rules() -> None:
 
 
 P1, P2 = Pose((1.0, 0.0, 0.0)), Pose((2.0, 0.0, 0.0))
-KEY = "sarw/ws/coord/claim/h1"
+KEY = "sarw/ws/coord/claim/h1/alice"
 
 
 def grant(hid: str, agent: str, token: str = "") -> list[tuple[str, Frame]]:
@@ -170,7 +174,7 @@ def test_holds_claim_through_the_claim_client_then_moves_then_idle_release() -> 
     h = hd.Holds("ws", "dev/gw", release_after_s=1.0)
     e = claim_of(h.move(1, "alice", "h1", "tok1", P1, 0.0))
     assert isinstance(e.out.frame, OwnershipClaim)
-    assert (e.out.key, e.out.frame.agent_id, e.out.frame.token) == ("sarw/ws/coord/claim/h1", "alice", "tok1")
+    assert (e.out.key, e.out.frame.agent_id, e.out.frame.token) == ("sarw/ws/coord/claim/h1/alice", "alice", "tok1")
     assert h.claimants[(1, "alice")].status("h1") is ClaimStatus.PENDING
     assert h.move(1, "alice", "h1", "tok1", P2, 0.1) == []  # kept while the claim is pending
     # an answer about another hologram is not ours (the claim client checks the id)

@@ -1,0 +1,306 @@
+"""The workspace's own rosbridge services (``<services_prefix>/...``, ``/sarw``
+by default), their types in ``protocols/ros/sarw_msgs/srv/``:
+
+=====================  ==============================  =========================
+service                type                            does
+=====================  ==============================  =========================
+``/sarw/claim``        ``sarw_msgs/Claim``             hold a hologram until released
+``/sarw/release``      ``sarw_msgs/Release``           put it down
+``/sarw/accept``       ``sarw_msgs/Accept``            take a hologram offered to
+                                                       this human (a hand-over)
+``/sarw/offer``        ``sarw_msgs/Offer``             hand a held hologram to a
+                                                       named agent (``to_agent``
+                                                       empty: withdraw the offer)
+``/sarw/list_holograms`` ``sarw_msgs/ListHolograms``   every hologram (map, ROS axes)
+``/sarw/spawn_hologram`` ``sarw_msgs/SpawnHologram``   a bundled model (``model``) or
+                                                       a mesh (``mesh_b64`` +
+                                                       ``mesh_format``) at ``pose``
+``/sarw/remove_hologram`` ``sarw_msgs/RemoveHologram`` take it out
+=====================  ==============================  =========================
+
+One convention for all: the call's ``args`` are checked and filled against
+the request type (an unknown field or a wrong type is refused naming the
+field); the answer is the response type, a success with ``result: true``, or
+a refusal with ``result: false`` whose values say why (``reason``, and for a
+claim or an accept the ``owner``). A hand-over is the coordinator's atomic
+transfer (``coord/offer/<id>/<holder>``, ``coord/accept/<id>/<taker>``): the
+hologram stays its holder's until the one it is offered to accepts. Spawns and removals go through the coordinator
+(``coord/upload/<hash>`` for a mesh it does not have, then
+``coord/spawn/<id>`` / ``coord/remove/<id>``, journaled before the reply); a
+spawn's pose is in the headset's own world frame and axes, turned into
+``map`` with that headset's newest alignment.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sarw_edge.data.models import game_model_bytes
+from sarw_edge.errors import GatewayError, KeyExprError, SarwError
+from sarw_edge.gateway import rosmsg
+from sarw_edge.gateway.events import ServiceRequested
+from sarw_edge.gateway.holds import Effect, Holds
+from sarw_edge.gateway.hub import HubCall
+from sarw_edge.gateway.mapping import HeadsetParams, Mapping, Role
+from sarw_edge.gateway.params import GatewayParams
+from sarw_edge.gateway.payload import dumps
+from sarw_edge.gateway.rostypes import FieldError, Types
+from sarw_edge.geometry import matrix_from_pose_msg, pose_msg_from_matrix
+from sarw_edge.holograms.model import content_hash, load_model
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import (
+    Frame,
+    Header,
+    HologramRemove,
+    HologramSpawn,
+    HologramState,
+    HologramStates,
+    ModelBlob,
+    Reply,
+)
+
+
+class GatewayNode(Protocol):
+    """What these services use of the gateway node (``kinds/gateway.py``)."""
+
+    hub_types: Types
+    holds: Holds
+    states: dict[str, HologramState]
+    mapping: Mapping
+
+    @property
+    def runner(self) -> Runner: ...
+    @property
+    def node_id(self) -> str: ...
+    @property
+    def params(self) -> GatewayParams: ...
+    def key(self, stream: str, **ids: str) -> str: ...
+    def header(self, frame_id: str = "map", stamp: float | None = None, stream: str = "") -> Header: ...
+    def count(self, name: str, n: float = 1.0) -> None: ...
+    def request(
+        self,
+        keyexpr: str,
+        payload: Frame | None,
+        on_reply: Callable[[list[tuple[str, Frame]]], None],
+        timeout: float = 2.0,
+    ) -> None: ...
+    def human_of(self, client: int) -> str: ...
+    def headset_of(self, client: int) -> HeadsetParams | None: ...
+    def client_token(self, client: int) -> str: ...
+    def T_map_holo(self, human_id: str) -> NDArray[np.float64]: ...
+    def run_holds(self, effects: list[Effect], now: float) -> None: ...
+
+
+class Runner(Protocol):
+    def submit(self, fn: HubCall) -> None: ...
+
+
+#: service name (after the prefix) -> its sarw_msgs type
+SERVICES = {
+    "claim": "sarw_msgs/Claim",
+    "release": "sarw_msgs/Release",
+    "accept": "sarw_msgs/Accept",
+    "offer": "sarw_msgs/Offer",
+    "list_holograms": "sarw_msgs/ListHolograms",
+    "spawn_hologram": "sarw_msgs/SpawnHologram",
+    "remove_hologram": "sarw_msgs/RemoveHologram",
+}
+MESH_FORMATS = ("glb", "obj", "ply", "stl")
+
+
+class WorkspaceServices:
+    """The ``/sarw/...`` services of one gateway node."""
+
+    def __init__(self, node: GatewayNode, prefix: str) -> None:
+        self.node = node
+        pre = prefix.rstrip("/")
+        self.types = {f"{pre}/{name}": typ for name, typ in SERVICES.items()}
+        self.claim, self.release, self.accept = f"{pre}/claim", f"{pre}/release", f"{pre}/accept"
+        #: claim calls waiting for the hold's decision: (client, hologram) -> call ids
+        self.claim_calls: dict[tuple[int, str], list[int]] = {}
+
+    @property
+    def names(self) -> list[str]:
+        return sorted(self.types)
+
+    def reply(self, call: int, ok: bool, values: Any) -> None:
+        """Answer the hub's service call ``call`` (on the hub's thread)."""
+        self.node.runner.submit(lambda hub, now: hub.reply_service(call, ok, values))
+
+    def refuse(self, ev: ServiceRequested, reason: str, **more: Any) -> None:
+        """A refusal: ``result: false``, the response type's fields with why."""
+        typ = self.types[ev.service]
+        fill = self.node.hub_types.response_filler(typ, rosmsg.TimeStyle.ROS1)
+        values: dict[str, Any] = {"reason": reason, **more}
+        self.reply(ev.call_id, False, fill(values) if fill is not None else values)
+
+    def answer_claims(self, client: int, hologram_id: str, ok: bool, owner: str, reason: str) -> None:
+        for call in self.claim_calls.pop((client, hologram_id), []):
+            self.reply(call, ok, {"granted": ok, "owner": owner, "reason": reason})
+
+    def tell_refused(self, human_id: str, hologram_id: str, owner: str, reason: str) -> None:
+        """A refused move or claim, told to that human's ``/<human_id>/refusals``
+        (a ``std_msgs/String`` of JSON: what ROS# apps read most easily)."""
+        routes = self.node.mapping.of_role(Role.REFUSALS, human_id)
+        if not routes:
+            return
+        msg = {"data": json.dumps({"hologram_id": hologram_id, "owner": owner, "reason": reason})}
+        msg_json = dumps(msg)
+        topics = [r.template for r in routes]
+        self.node.count("refusals_told")
+        self.node.runner.submit(lambda hub, now: [hub.publish(t, msg_json, now, msg, rosmsg.STRING) for t in topics])
+
+    # ------------------------------------------------------------------ calls
+
+    def handle(self, ev: ServiceRequested, now: float) -> None:
+        fill = self.node.hub_types.request_filler(self.types[ev.service], rosmsg.TimeStyle.ROS1)
+        try:
+            args = fill(ev.args if isinstance(ev.args, dict) else {"": ev.args}) if fill is not None else {}
+        except FieldError as err:
+            self.refuse(ev, str(err))
+            raise
+        name = ev.service.rsplit("/", 1)[1]
+        try:
+            match name:
+                case "list_holograms":
+                    self.node.request(self.node.key("coord.snapshot"), None, lambda r: self._list(ev, r))
+                case "claim" | "release" | "accept":
+                    self._claim_or_release(ev, args, now)
+                case "offer":
+                    self._offer(ev, args, now)
+                case "spawn_hologram":
+                    self._spawn(ev, args)
+                case "remove_hologram":
+                    self._remove(ev, args)
+        except SarwError as err:
+            self.refuse(ev, str(err))
+            raise
+
+    def _actor(self, ev: ServiceRequested) -> str:
+        """Who a spawn or removal is recorded as (any authenticated connection may do both)."""
+        return self.node.human_of(ev.client) or f"{self.node.node_id}.c{ev.client}"
+
+    def _agent(self, ev: ServiceRequested, given: str, hologram_id: str) -> str:
+        """Who a claim or release acts for: ``agent_id``, else the human the
+        connection holds the hologram for or publishes as, else its only
+        human. It must be one of the gateway's headsets' humans that the
+        connection's token speaks for (the access rules allow no other)."""
+        speaks = sorted(h.human_id for h in self.node.params.headsets if ev.humans is None or h.human_id in ev.humans)
+        agent = given
+        if not agent:
+            held = self.node.holds.holds.get((ev.client, hologram_id))
+            agent = held.human_id if held else self.node.human_of(ev.client)
+            if not agent and len(speaks) == 1:
+                agent = speaks[0]
+        if agent not in speaks:
+            self.node.count("services_refused")
+            raise GatewayError(
+                f"{ev.service}: args.agent_id: expected a human this connection speaks for "
+                f"({', '.join(speaks) or 'none'}), got {agent!r}",
+                field="agent_id",
+                cause="gateway:agent_id",
+            )
+        return agent
+
+    @staticmethod
+    def _hologram_id(value: str, field: str) -> str:
+        if not value:
+            raise KeyExprError(f"field {field!r}: expected a hologram id, got ''", field=field)
+        return keys.check_id(value, field)
+
+    def _claim_or_release(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+        holo = self._hologram_id(args["hologram_id"], "hologram_id")
+        agent = self._agent(ev, args["agent_id"], holo)
+        token = self.node.client_token(ev.client)
+        if ev.service == self.claim:
+            self.claim_calls.setdefault((ev.client, holo), []).append(ev.call_id)
+            self.node.run_holds(self.node.holds.claim(ev.client, agent, holo, token, now), now)
+        elif ev.service == self.accept:  # answered like a claim
+            self.claim_calls.setdefault((ev.client, holo), []).append(ev.call_id)
+            self.node.run_holds(self.node.holds.accept(ev.client, agent, holo, token, now), now)
+        else:
+            self.node.run_holds(self.node.holds.release_for(ev.client, agent, holo, token, ev.call_id, now), now)
+
+    def _offer(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+        """Offer a held hologram to ``to_agent`` (empty: withdraw the offer),
+        answered with the coordinator's Reply."""
+        holo = self._hologram_id(args["hologram_id"], "hologram_id")
+        agent = self._agent(ev, args["agent_id"], holo)
+        to_agent = args["to_agent"]
+        if to_agent:
+            keys.check_id(to_agent, "to_agent")
+        cc = self.node.holds.claimant(ev.client, agent, self.node.client_token(ev.client))
+        out = cc.offer(holo, to_agent, now) if to_agent else cc.withdraw(holo, now)
+        self.node.request(out.key, out.frame, lambda replies: self._acked(ev, replies))
+
+    def _list(self, ev: ServiceRequested, replies: list[tuple[str, Frame]]) -> None:
+        states = dict(self.node.states)
+        for _, f in replies:
+            if isinstance(f, HologramStates):
+                states = {s.hologram_id: s for s in f.states if not s.removed}
+        self.reply(ev.call_id, True, rosmsg.hologram_list(sorted(states.values(), key=lambda s: s.hologram_id)))
+
+    # ------------------------------------------------------------------ spawn and remove
+
+    def _spawn(self, ev: ServiceRequested, args: dict[str, Any]) -> None:
+        holo = self._hologram_id(args["id"], "id")
+        if args["model"] and args["mesh_b64"]:
+            raise FieldError("fields 'model', 'mesh_b64': expected one of them, got both", field="model")
+        if args["model"]:
+            data, fmt = game_model_bytes(args["model"]), "glb"
+        elif args["mesh_b64"]:
+            fmt = args["mesh_format"].lower().lstrip(".")
+            if fmt not in MESH_FORMATS:
+                raise FieldError(
+                    f"field 'mesh_format': expected one of {list(MESH_FORMATS)}, got {args['mesh_format']!r}",
+                    field="mesh_format",
+                )
+            try:
+                data = base64.b64decode(args["mesh_b64"], validate=True)
+            except (binascii.Error, ValueError):
+                raise FieldError("field 'mesh_b64': expected base64 text", field="mesh_b64") from None
+            load_model(data, fmt, name=holo)  # parses, or a ModelError says why (before anything is sent)
+        else:
+            raise FieldError("fields 'model', 'mesh_b64': expected a model name or a mesh, got neither", field="model")
+        headset = self.node.headset_of(ev.client)
+        pose = rosmsg.pose_from_msg(args["pose"], headset.axes if headset else rosmsg.Axes.ROS, "pose")
+        if headset is not None:  # in the headset's world: to map
+            pose = pose_msg_from_matrix(self.node.T_map_holo(headset.human_id) @ matrix_from_pose_msg(pose))
+        agent = self._actor(ev)
+        model_hash = content_hash(data)
+        spawn = HologramSpawn(self.node.header(stream="spawn"), holo, agent, model_hash, pose)
+
+        def spawned(replies: list[tuple[str, Frame]]) -> None:
+            self._acked(ev, replies, id=holo)
+
+        def uploaded(replies: list[tuple[str, Frame]]) -> None:
+            if not any(isinstance(f, Reply) and f.ok for _, f in replies):
+                self._acked(ev, replies, id=holo)
+                return
+            self.node.request(self.node.key("coord.spawn", hologram_id=holo), spawn, spawned)
+
+        blob = ModelBlob(self.node.header(stream="upload"), model_hash, fmt, data)
+        self.node.request(self.node.key("coord.upload", model_hash=model_hash), blob, uploaded)
+
+    def _remove(self, ev: ServiceRequested, args: dict[str, Any]) -> None:
+        holo = self._hologram_id(args["id"], "id")
+        rm = HologramRemove(self.node.header(stream="remove"), holo, self._actor(ev))
+        done: Callable[[list[tuple[str, Frame]]], None] = lambda replies: self._acked(ev, replies)  # noqa: E731
+        self.node.request(self.node.key("coord.remove", hologram_id=holo), rm, done)
+
+    def _acked(self, ev: ServiceRequested, replies: list[tuple[str, Frame]], **more: Any) -> None:
+        """The coordinator's Reply as the service's answer."""
+        answers = [f for _, f in replies if isinstance(f, Reply)]
+        if not answers:
+            self.refuse(ev, "no coordinator answered", **more)
+        elif any(f.ok for f in answers):
+            self.reply(ev.call_id, True, {"ok": True, "reason": "", **more})
+        else:
+            self.refuse(ev, answers[0].reason or "refused", **more)
