@@ -6,6 +6,11 @@ service                type                            does
 =====================  ==============================  =========================
 ``/sarw/claim``        ``sarw_msgs/Claim``             hold a hologram until released
 ``/sarw/release``      ``sarw_msgs/Release``           put it down
+``/sarw/accept``       ``sarw_msgs/Accept``            take a hologram offered to
+                                                       this human (a hand-over)
+``/sarw/offer``        ``sarw_msgs/Offer``             hand a held hologram to a
+                                                       named agent (``to_agent``
+                                                       empty: withdraw the offer)
 ``/sarw/list_holograms`` ``sarw_msgs/ListHolograms``   every hologram (map, ROS axes)
 ``/sarw/spawn_hologram`` ``sarw_msgs/SpawnHologram``   a bundled model (``model``) or
                                                        a mesh (``mesh_b64`` +
@@ -17,7 +22,9 @@ One convention for all: the call's ``args`` are checked and filled against
 the request type (an unknown field or a wrong type is refused naming the
 field); the answer is the response type, a success with ``result: true``, or
 a refusal with ``result: false`` whose values say why (``reason``, and for a
-claim the ``owner``). Spawns and removals go through the coordinator
+claim or an accept the ``owner``). A hand-over is the coordinator's atomic
+transfer (``coord/offer/<id>/<holder>``, ``coord/accept/<id>/<taker>``): the
+hologram stays its holder's until the one it is offered to accepts. Spawns and removals go through the coordinator
 (``coord/upload/<hash>`` for a mesh it does not have, then
 ``coord/spawn/<id>`` / ``coord/remove/<id>``, journaled before the reply); a
 spawn's pose is in the headset's own world frame and axes, turned into
@@ -99,6 +106,8 @@ class Runner(Protocol):
 SERVICES = {
     "claim": "sarw_msgs/Claim",
     "release": "sarw_msgs/Release",
+    "accept": "sarw_msgs/Accept",
+    "offer": "sarw_msgs/Offer",
     "list_holograms": "sarw_msgs/ListHolograms",
     "spawn_hologram": "sarw_msgs/SpawnHologram",
     "remove_hologram": "sarw_msgs/RemoveHologram",
@@ -113,7 +122,7 @@ class WorkspaceServices:
         self.node = node
         pre = prefix.rstrip("/")
         self.types = {f"{pre}/{name}": typ for name, typ in SERVICES.items()}
-        self.claim, self.release = f"{pre}/claim", f"{pre}/release"
+        self.claim, self.release, self.accept = f"{pre}/claim", f"{pre}/release", f"{pre}/accept"
         #: claim calls waiting for the hold's decision: (client, hologram) -> call ids
         self.claim_calls: dict[tuple[int, str], list[int]] = {}
 
@@ -162,8 +171,10 @@ class WorkspaceServices:
             match name:
                 case "list_holograms":
                     self.node.request(self.node.key("coord.snapshot"), None, lambda r: self._list(ev, r))
-                case "claim" | "release":
+                case "claim" | "release" | "accept":
                     self._claim_or_release(ev, args, now)
+                case "offer":
+                    self._offer(ev, args, now)
                 case "spawn_hologram":
                     self._spawn(ev, args)
                 case "remove_hologram":
@@ -211,8 +222,23 @@ class WorkspaceServices:
         if ev.service == self.claim:
             self.claim_calls.setdefault((ev.client, holo), []).append(ev.call_id)
             self.node.run_holds(self.node.holds.claim(ev.client, agent, holo, token, now), now)
+        elif ev.service == self.accept:  # answered like a claim
+            self.claim_calls.setdefault((ev.client, holo), []).append(ev.call_id)
+            self.node.run_holds(self.node.holds.accept(ev.client, agent, holo, token, now), now)
         else:
             self.node.run_holds(self.node.holds.release_for(ev.client, agent, holo, token, ev.call_id, now), now)
+
+    def _offer(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+        """Offer a held hologram to ``to_agent`` (empty: withdraw the offer),
+        answered with the coordinator's Reply."""
+        holo = self._hologram_id(args["hologram_id"], "hologram_id")
+        agent = self._agent(ev, args["agent_id"], holo)
+        to_agent = args["to_agent"]
+        if to_agent:
+            keys.check_id(to_agent, "to_agent")
+        cc = self.node.holds.claimant(ev.client, agent, self.node.client_token(ev.client))
+        out = cc.offer(holo, to_agent, now) if to_agent else cc.withdraw(holo, now)
+        self.node.request(out.key, out.frame, lambda replies: self._acked(ev, replies))
 
     def _list(self, ev: ServiceRequested, replies: list[tuple[str, Frame]]) -> None:
         states = dict(self.node.states)

@@ -117,6 +117,21 @@ class ClaimLink:
     def claim(self, hologram_id: str) -> None:
         self._send(self.client.claim(hologram_id, self._now()))
 
+    def accept(self, hologram_id: str) -> None:
+        """Take the hologram offered to us (answered like a claim)."""
+        self._send(self.client.accept(hologram_id, self._now()))
+
+    def offer(self, hologram_id: str, to_agent: str) -> None:
+        """Offer our hologram to ``to_agent``; ``withdraw`` takes it back."""
+        self._send(self.client.offer(hologram_id, to_agent, self._now()))
+
+    def withdraw(self, hologram_id: str) -> None:
+        self._send(self.client.withdraw(hologram_id, self._now()))
+
+    def offers(self) -> dict[str, str]:
+        """Holograms offered to this agent: hologram id -> the holder."""
+        return self.client.offers()
+
     def release(self, hologram_id: str, pose: Pose | None = None, reason: str = "") -> None:
         self._send(self.client.release(hologram_id, self._now(), pose, reason))
 

@@ -215,3 +215,14 @@ def claims(agent: str) -> Uses:
         queries=(f"coord.claim(agent_id={agent})", f"coord.release(agent_id={agent})"),
         watches=("coord.epoch",),
     )
+
+
+def offers(agent: str) -> Uses:
+    """Hand-overs given (:meth:`~sarw_edge.manipulation.ClaimLink.offer`,
+    ``withdraw``) by the holder ``agent``."""
+    return Uses(queries=(f"coord.offer(agent_id={agent})",))
+
+
+def accepts(agent: str) -> Uses:
+    """Hand-overs taken (:meth:`~sarw_edge.manipulation.ClaimLink.accept`) as the agent ``agent``."""
+    return Uses(queries=(f"coord.accept(agent_id={agent})",))

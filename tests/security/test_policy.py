@@ -51,6 +51,18 @@ def test_a_role_refuses_streams_it_does_not_have() -> None:
         node_rules(Uses(publishes=("game.events",)), "lab", None, "i", "n", "inspect")
 
 
+def test_hand_overs_are_bound_to_the_devices_own_agents() -> None:
+    robot = device_rules(load_device(LAB / "robot.yaml")).rules[Action.QUERY]
+    # the robot agent hands over (offers) and never takes: the rules allow what it declares
+    assert "sarw/lab/coord/offer/*/robot1" in robot and not any("/coord/accept/" in k for k in robot)
+    assert not any(k.startswith("sarw/lab/coord/offer/") and not k.endswith("/robot1") for k in robot)
+    gateway = device_rules(load_device(LAB / "gateway.yaml")).rules[Action.QUERY]
+    assert {"sarw/lab/coord/accept/*/alice", "sarw/lab/coord/accept/*/bob"} <= set(gateway)
+    assert not any(k.startswith("sarw/lab/coord/accept/") and k.endswith("/robot1") for k in gateway)
+    with pytest.raises(ConfigError, match="own agent_id"):
+        node_rules(Uses(queries=("coord.offer",)), "lab", None, "r1", "n", "robot")
+
+
 def test_a_relay_may_forward_what_any_device_may_send() -> None:
     p = lab_policy()
     acl = access_control(p, "robot1")
