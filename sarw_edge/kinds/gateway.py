@@ -114,6 +114,8 @@ class Gateway(Node[GatewayParams]):
             "coord.snapshot",
             "coord.claim(agent_id={headsets.human_id})",
             "coord.release(agent_id={headsets.human_id})",
+            "coord.offer(agent_id={headsets.human_id})",
+            "coord.accept(agent_id={headsets.human_id})",
             "coord.spawn",
             "coord.remove",
             "coord.upload",

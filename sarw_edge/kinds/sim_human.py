@@ -11,6 +11,12 @@ robot's VPT output) and acts through the coordinator like a headset app:
 * claims (``OwnershipClaim``, agent kind human) through
   :class:`~sarw_edge.manipulation.ClaimLink`, publishes ``HologramMove`` while
   it holds a hologram, and releases it on the table;
+* takes what a robot hands over: a hologram offered to it (``coord/ownership``
+  offer events, as a headset shows them) is accepted through the coordinator
+  once the human stands by the robot (``accept_offers``);
+* with ``avoid_bodies``, keeps clear of the other humans' bodies (their
+  ``sim/human/*/truth``) and the robots' (``sim/robot/*/truth``): the body radii
+  plus a margin for how far the other moved since it was seen;
 * starts acting at the game's start and stops at its end (``game/events``,
   or the referee's ``game/state`` when it starts mid-game), letting go of any
   hologram the coordinator says it held before a restart.
@@ -32,10 +38,11 @@ from sarw_edge.kinds._game import GameWatch
 from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
 from sarw_edge.node.base import Node
-from sarw_edge.node.uses import GAME, TABLE, Uses, claims
-from sarw_edge.protocol.frames import AgentKind, HeadPose
+from sarw_edge.node.uses import GAME, TABLE, Uses, accepts, claims
+from sarw_edge.protocol.frames import AgentKind, HeadPose, RobotPose
+from sarw_edge.sim.bodies import Body
 from sarw_edge.sim.eyes import Eyes
-from sarw_edge.sim.human import ClaimIntent, HoloView, HumanAgent, MoveIntent, ReleaseIntent
+from sarw_edge.sim.human import AcceptIntent, ClaimIntent, HoloView, HumanAgent, MoveIntent, ReleaseIntent
 from sarw_edge.sim.traits import HumanTraits, sample_traits
 from sarw_edge.vpt.fov import Headset, fov_of
 from sarw_edge.workspace.files import load_scenario
@@ -57,6 +64,13 @@ class SimHumanParams:
     #: spends most of its time seeing, and a person takes in a scene in
     #: fixations of a few tenths of a second anyway
     look_hz: float = 0.0
+    accept_offers: bool = True
+    avoid_bodies: bool = True
+    robot_radius: float = 0.177
+    #: a robot drives at most 0.7 m/s and reports its pose at 5 Hz: 0.14 m
+    robot_margin: float = 0.15
+    #: another human walks up to 1.6 m/s, seen at 5 Hz: 0.32 m
+    human_margin: float = 0.35
 
 
 class SimHuman(Node[SimHumanParams]):
@@ -66,7 +80,11 @@ class SimHuman(Node[SimHumanParams]):
         TABLE
         + GAME
         + claims("{human_id}")
-        + Uses(publishes=("sim.human(human_id)", "hologram.move(agent_id={human_id})"), subscribes=("game.events",))
+        + accepts("{human_id}")
+        + Uses(
+            publishes=("sim.human(human_id)", "hologram.move(agent_id={human_id})"),
+            subscribes=("game.events", "sim.robot", "sim.human"),
+        )
     )
 
     def start(self) -> None:
@@ -94,6 +112,13 @@ class SimHuman(Node[SimHumanParams]):
         self.table = HologramTable()
         self.table.attach(self)
         self.claims = ClaimLink(self, AgentKind.HUMAN, agent_id=p.human_id, on_change=self.on_claim)
+        self.robots: dict[str, tuple[float, float]] = {}
+        self.others: dict[str, tuple[float, float]] = {}
+        if p.accept_offers or p.avoid_bodies:
+            # where the robot really is (the human sees it), not where it thinks it is
+            self.subscribe(self.pattern("sim.robot"), RobotPose, self.on_robot, latest=True)
+        if p.avoid_bodies:
+            self.subscribe(self.pattern("sim.human"), HeadPose, self.on_other, latest=True)
         # a human restarted mid-game asks the referee rather than wait for a start that has passed
         self.game_watch = GameWatch(self)
         self.tick_hz = p.rate_hz
@@ -112,6 +137,20 @@ class SimHuman(Node[SimHumanParams]):
         for hid in self.claims.orphans(self.table.states.values()):
             self.claims.release(hid)
             self.count("orphans_released")
+
+    def on_robot(self, key: str, frame: RobotPose) -> None:
+        self.robots[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
+
+    def on_other(self, key: str, frame: HeadPose) -> None:
+        if frame.human_id != self.params.human_id:
+            self.others[frame.human_id] = (frame.pose.position[0], frame.pose.position[1])
+
+    def _bodies(self) -> list[Body]:
+        p = self.params
+        r = self.traits.body_radius
+        out = [Body(rid, x, y, r + p.robot_radius + p.robot_margin) for rid, (x, y) in self.robots.items()]
+        out += [Body(hid, x, y, 2 * r + p.human_margin) for hid, (x, y) in self.others.items()]
+        return out
 
     def _view(self) -> dict[str, HoloView]:
         return {hid: HoloView(self.table.matrix(hid), s.owner) for hid, s in self.table.states.items()}
@@ -145,12 +184,21 @@ class SimHuman(Node[SimHumanParams]):
         )
         if not self.started or not self.table.states:
             return
+        p = self.params
+        if p.avoid_bodies:
+            self.agent.bodies = self._bodies()
+        if p.accept_offers:
+            self.agent.offers = self.claims.offers()
+            self.agent.robots = dict(self.robots)
         for intent in self.agent.step(now, self._view(), self.game_over):
             if isinstance(intent, ClaimIntent):
                 self.claims.claim(intent.hologram_id)
             elif isinstance(intent, MoveIntent):
                 if self.claims.status(intent.hologram_id) is ClaimStatus.GRANTED:
                     self.claims.move(intent.hologram_id, pose_msg_from_matrix(intent.T_map_hologram))
+            elif isinstance(intent, AcceptIntent):
+                self.claims.accept(intent.hologram_id)
+                self.count("accepts")
             elif isinstance(intent, ReleaseIntent):
                 self.claims.release(intent.hologram_id, pose_msg_from_matrix(intent.T_map_hologram))
                 self.count("releases")

@@ -23,6 +23,15 @@ hologram state newer than our grant that names another owner or none
 host was cut off and the coordinator ended the lease). Keys name the agent
 (``coord/claim/<hologram>/<agent>``, ``hologram/<hologram>/move/<agent>``).
 
+**Hand-over** (an atomic transfer in the coordinator)::
+
+    out = client.offer("h1", "alice", now)     # the holder: OFFERED (still ours)
+    # alice's client: client.offers() == {"h1": "robot1"} once the offer event arrived
+    out = client.accept("h1", now)             # alice: PENDING -> GRANTED
+    # robot1's client reads alice's grant: TRANSFERRED
+
+``withdraw`` takes an offer back (GRANTED again). An accept is answered at
+once; one left unanswered is sent again like a claim.
 **Outages** (the coordinator restarting): a release is sent again every
 ``release_retry_s`` until it is answered, and given up after
 ``release_timeout_s`` (status RELEASED, reason ``"undelivered"``); releasing
@@ -52,8 +61,10 @@ from sarw_edge.protocol.frames import (
     Header,
     HologramMove,
     HologramState,
+    OwnershipAccept,
     OwnershipClaim,
     OwnershipGrant,
+    OwnershipOffer,
     OwnershipRefusal,
     OwnershipRelease,
     Pose,
@@ -70,6 +81,10 @@ class ClaimStatus(StrEnum):
     RELEASED = "released"
     #: the coordinator released it (our lease ended, or it was removed)
     LOST = "lost"
+    #: ours, offered to ``offered_to`` (sending or standing)
+    OFFERED = "offered"
+    #: the agent we offered it to accepted it: it is theirs now
+    TRANSFERRED = "transferred"
 
 
 @dataclass(frozen=True)
@@ -85,6 +100,8 @@ class ClaimView:
     since: float = 0.0
     #: the coordinator incarnation of ``version`` (versions compare as (epoch, version))
     epoch: int = 0
+    #: the agent our hologram is offered to (status OFFERED)
+    offered_to: str = ""
 
 
 @dataclass(frozen=True)
@@ -93,12 +110,14 @@ class Outgoing:
 
     hologram_id: str
     key: str
-    frame: OwnershipClaim | OwnershipRelease
+    frame: OwnershipClaim | OwnershipRelease | OwnershipOffer | OwnershipAccept
 
     @property
     def kind(self) -> str:
-        """``"claim"`` or ``"release"``."""
-        return "claim" if isinstance(self.frame, OwnershipClaim) else "release"
+        """``"claim"`` (an accept is answered like one), ``"release"`` or ``"offer"``."""
+        if isinstance(self.frame, OwnershipClaim | OwnershipAccept):
+            return "claim"
+        return "offer" if isinstance(self.frame, OwnershipOffer) else "release"
 
 
 @dataclass
@@ -139,6 +158,9 @@ class ClaimClient:
         self.coordinator_up = True
         self._views: dict[str, ClaimView] = {}
         self._retry_at: dict[str, float] = {}
+        self._accepting: set[str] = set()
+        #: hologram id -> the holder offering it to us
+        self._offers: dict[str, str] = {}
         self._releases: dict[str, _PendingRelease] = {}
         self._held_moves: dict[str, HologramMove] = {}
         self._seq = 0
@@ -165,7 +187,11 @@ class ClaimClient:
         return list(self._views)
 
     def holding(self) -> list[str]:
-        return [h for h, v in self._views.items() if v.status is ClaimStatus.GRANTED]
+        return [h for h, v in self._views.items() if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED)]
+
+    def offers(self) -> dict[str, str]:
+        """Holograms offered to us: hologram id -> the holder offering it."""
+        return dict(self._offers)
 
     # ------------------------------------------------------------------ requests
 
@@ -181,13 +207,50 @@ class ClaimClient:
             hologram_id, keys.key(self.workspace, "coord.claim", hologram_id=hologram_id, agent_id=self.agent_id), frame
         )
 
+    def _accept_frame(self, hologram_id: str, now: float) -> Outgoing:
+        frame = OwnershipAccept(self._header(now), hologram_id, self.agent_id, self.agent_kind, self.token)
+        return Outgoing(
+            hologram_id,
+            keys.key(self.workspace, "coord.accept", hologram_id=hologram_id, agent_id=self.agent_id),
+            frame,
+        )
+
     def claim(self, hologram_id: str, now: float) -> Outgoing:
         """Start claiming ``hologram_id`` (PENDING until an answer decides). A
         release of it still undelivered is dropped: claiming says we want it."""
         self._views[hologram_id] = ClaimView(hologram_id, ClaimStatus.PENDING, since=now)
         self._retry_at[hologram_id] = now + self.retry_s
+        self._accepting.discard(hologram_id)
         self._releases.pop(hologram_id, None)
         return self._claim_frame(hologram_id, now)
+
+    def accept(self, hologram_id: str, now: float) -> Outgoing:
+        """Take the hologram offered to us (PENDING until the answer: GRANTED or REFUSED)."""
+        self._views[hologram_id] = ClaimView(hologram_id, ClaimStatus.PENDING, since=now)
+        self._retry_at[hologram_id] = now + self.retry_s
+        self._accepting.add(hologram_id)
+        return self._accept_frame(hologram_id, now)
+
+    def offer(self, hologram_id: str, to_agent: str, now: float) -> Outgoing:
+        """Offer our hologram to ``to_agent`` (OFFERED; ours until they accept).
+        Not ours: sent all the same, the coordinator refuses it."""
+        v = self.view(hologram_id)
+        if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
+            self._views[hologram_id] = replace(v, status=ClaimStatus.OFFERED, offered_to=to_agent, since=now)
+        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, to_agent)
+        return Outgoing(
+            hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id, agent_id=self.agent_id), frame
+        )
+
+    def withdraw(self, hologram_id: str, now: float) -> Outgoing:
+        """Take an offer back: ours again (GRANTED), unless it was accepted meanwhile."""
+        v = self.view(hologram_id)
+        if v.status is ClaimStatus.OFFERED:
+            self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", since=now)
+        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, "")
+        return Outgoing(
+            hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id, agent_id=self.agent_id), frame
+        )
 
     def _release_frame(self, hologram_id: str, now: float, r: _PendingRelease) -> Outgoing:
         frame = OwnershipRelease(self._header(now), hologram_id, self.agent_id, r.pose, r.reason)
@@ -235,7 +298,7 @@ class ClaimClient:
                 continue
             if now >= at and self.coordinator_up:
                 self._retry_at[hid] = now + self.retry_s
-                out.append(self._claim_frame(hid, now))
+                out.append(self._accept_frame(hid, now) if hid in self._accepting else self._claim_frame(hid, now))
         return out
 
     def on_coordinator(self, alive: bool, now: float) -> list[Outgoing]:
@@ -267,7 +330,7 @@ class ClaimClient:
         out = [
             (keys.key(self.workspace, "hologram.move", hologram_id=hid, agent_id=self.agent_id), m)
             for hid, m in self._held_moves.items()
-            if self.status(hid) is ClaimStatus.GRANTED
+            if self.status(hid) in (ClaimStatus.GRANTED, ClaimStatus.OFFERED)
         ]
         self._held_moves.clear()
         return out
@@ -305,10 +368,21 @@ class ClaimClient:
         return v
 
     def on_reply(self, out: Outgoing, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
-        """Read the answer to ``out``, a claim or a release."""
+        """Read the answer to ``out``, a claim (or an accept), a release or an offer."""
         if out.kind == "claim":
             return self.on_claim_reply(out.hologram_id, replies, now)
+        if out.kind == "offer":
+            return self.on_offer_reply(out.hologram_id, replies, now)
         return self.on_release_reply(out.hologram_id, replies, now)
+
+    def on_offer_reply(self, hologram_id: str, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
+        """Read the answer of an offer: refused (not ours any more, ...) -> back to GRANTED."""
+        v = self.view(hologram_id)
+        for _key, f in replies:
+            if isinstance(f, Reply) and not f.ok and v.status is ClaimStatus.OFFERED:
+                self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", reason=f.reason)
+                return self._views[hologram_id]
+        return v
 
     def on_release_reply(self, hologram_id: str, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
         v = self.view(hologram_id)
@@ -324,10 +398,21 @@ class ClaimClient:
 
     def on_ownership(self, key: str, frame: Frame, now: float) -> ClaimView | None:
         """Read an event of ``coord/ownership/<id>``; the new view when it concerns us."""
+        hid = getattr(frame, "hologram_id", "")
+        if isinstance(frame, OwnershipOffer):
+            if frame.to_agent == self.agent_id:
+                self._offers[hid] = frame.agent_id
+            else:
+                self._offers.pop(hid, None)
+            return None
+        if isinstance(frame, OwnershipGrant | OwnershipRelease):
+            self._offers.pop(hid, None)  # the offer ended: taken (by us or not), or put down
         if isinstance(frame, OwnershipGrant):
             v = self._views.get(frame.hologram_id)
             if v is None:
                 return None
+            if v.status is ClaimStatus.OFFERED and frame.agent_id == v.offered_to:
+                return self._set(frame.hologram_id, ClaimStatus.TRANSFERRED, frame.agent_id, "transferred", 0, now)
             if v.status is ClaimStatus.PENDING:
                 if frame.agent_id == self.agent_id and frame.token == self.token:
                     return self._set(
@@ -335,14 +420,14 @@ class ClaimClient:
                     )
                 if frame.agent_id != self.agent_id:
                     return self._set(frame.hologram_id, ClaimStatus.REFUSED, frame.agent_id, "held", 0, now)
-            if v.status is ClaimStatus.GRANTED and frame.agent_id != self.agent_id:
+            if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED) and frame.agent_id != self.agent_id:
                 return self._set(frame.hologram_id, ClaimStatus.LOST, frame.agent_id, "taken", 0, now)
             return None
         if isinstance(frame, OwnershipRelease) and frame.agent_id == self.agent_id:
             v = self._views.get(frame.hologram_id)
             if v is None:
                 return None
-            if v.status is ClaimStatus.GRANTED:
+            if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
                 return self._set(frame.hologram_id, ClaimStatus.LOST, "", frame.reason, 0, now)
             if v.status is ClaimStatus.RELEASING:
                 return self._set(frame.hologram_id, ClaimStatus.RELEASED, "", frame.reason, 0, now)
@@ -354,7 +439,12 @@ class ClaimClient:
         v = self._views.get(state.hologram_id)
         if v is None or (epoch, state.version) <= (v.epoch, v.version) or state.owner == self.agent_id:
             return None
-        if v.status is ClaimStatus.GRANTED:
+        if v.status is ClaimStatus.OFFERED and state.owner == v.offered_to and not state.removed:
+            # the accept's grant event was missed: the state shows the hand-over
+            return self._set(
+                state.hologram_id, ClaimStatus.TRANSFERRED, state.owner, "transferred", state.version, now, epoch
+            )
+        if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
             reason = "removed" if state.removed else "lease ended"
             return self._set(state.hologram_id, ClaimStatus.LOST, state.owner, reason, state.version, now, epoch)
         if v.status is ClaimStatus.RELEASING:
@@ -372,6 +462,7 @@ class ClaimClient:
     def forget(self, hologram_id: str) -> None:
         self._views.pop(hologram_id, None)
         self._retry_at.pop(hologram_id, None)
+        self._accepting.discard(hologram_id)
         self._releases.pop(hologram_id, None)
         self._held_moves.pop(hologram_id, None)
 
@@ -382,9 +473,10 @@ class ClaimClient:
         self._views[hid] = v
         if status is not ClaimStatus.PENDING:
             self._retry_at.pop(hid, None)
+            self._accepting.discard(hid)
         if status is not ClaimStatus.RELEASING:
             self._releases.pop(hid, None)
-        if status is not ClaimStatus.GRANTED:
+        if status not in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
             self._held_moves.pop(hid, None)
         return v
 

@@ -32,6 +32,8 @@ say who may act as whom, and the coordinator refuses a frame whose
     sarw/<ws>/model/<model_hash>               queryable: ModelBlob
     sarw/<ws>/coord/claim/<hologram_id>/<agent_id>     queryable: OwnershipClaim -> Grant | Refusal
     sarw/<ws>/coord/release/<hologram_id>/<agent_id>   queryable: OwnershipRelease -> Reply
+    sarw/<ws>/coord/offer/<hologram_id>/<agent_id>     queryable: OwnershipOffer (by the holder) -> Reply
+    sarw/<ws>/coord/accept/<hologram_id>/<agent_id>    queryable: OwnershipAccept (by the one offered it) -> Grant | Refusal
     sarw/<ws>/coord/spawn/<hologram_id>        queryable: HologramSpawn -> Reply
     sarw/<ws>/coord/remove/<hologram_id>       queryable: HologramRemove -> Reply
     sarw/<ws>/coord/snapshot                   queryable: -> HologramStates(snapshot)
@@ -48,6 +50,7 @@ say who may act as whom, and the coordinator refuses a frame whose
     sarw/<ws>/game/state                       queryable: -> GameState (the referee)
     sarw/<ws>/device/<device_id>/report        queryable: -> DeviceReport (the supervisor)
     sarw/<ws>/sim/human/<human_id>/truth       HeadPose in map: a simulated human's true head (simulation only)
+    sarw/<ws>/sim/robot/<robot_id>/truth       RobotPose in map: a simulated robot's true pose (simulation only)
 """
 
 from __future__ import annotations
@@ -98,7 +101,12 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "coord.spawn": ("coord/spawn/{hologram_id}", ("hologram_spawn", "reply")),
     "coord.remove": ("coord/remove/{hologram_id}", ("hologram_remove", "reply")),
     "coord.snapshot": ("coord/snapshot", ("hologram_states",)),
-    "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release")),
+    "coord.offer": ("coord/offer/{hologram_id}/{agent_id}", ("ownership_offer", "reply")),
+    "coord.accept": (
+        "coord/accept/{hologram_id}/{agent_id}",
+        ("ownership_accept", "ownership_grant", "ownership_refusal"),
+    ),
+    "coord.ownership": ("coord/ownership/{hologram_id}", ("ownership_grant", "ownership_release", "ownership_offer")),
     "coord.upload": ("coord/upload/{model_hash}", ("model_blob", "reply")),
     "coord.epoch": ("coord/epoch/{epoch}", ()),
     "holograms.move": ("holograms/move/{agent_id}", ("hologram_moves",)),
@@ -111,6 +119,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "game.state": ("game/state", ("game_state",)),
     "device.report": ("device/{device_id}/report", ("device_report",)),
     "sim.human": ("sim/human/{human_id}/truth", ("head_pose",)),
+    "sim.robot": ("sim/robot/{robot_id}/truth", ("robot_pose",)),
 }
 
 

@@ -75,6 +75,7 @@ ROLES: dict[str, Ceiling] = {
     "robot": {
         Action.PUBLISH: {
             "robot.*": OWN,
+            "sim.robot": OWN,
             "tf": OWN,
             "human.head_map": ANY,
             "human.alignment": ANY,
@@ -87,6 +88,8 @@ ROLES: dict[str, Ceiling] = {
             "coord.snapshot": ANY,
             "coord.claim": AGENT,
             "coord.release": AGENT,
+            "coord.offer": AGENT,
+            "coord.accept": AGENT,
             "model": ANY,
             "game.state": ANY,
         },
@@ -108,6 +111,8 @@ ROLES: dict[str, Ceiling] = {
             "coord.snapshot": ANY,
             "coord.claim": AGENT,
             "coord.release": AGENT,
+            "coord.offer": AGENT,
+            "coord.accept": AGENT,
             "model": ANY,
             "ros.service": ANY,
             "game.state": ANY,

@@ -31,6 +31,8 @@ from tests.support.procs import REPO
 
 WS = "decl"
 SCENARIO = "compact-1h1r"
+#: a second robot that puts what it collects on the table itself (the first hands it over)
+TABLE_ROBOT = "  - {id: r2, start: [-1.8, -1.8], yaw_deg: 45.0}\n"
 
 Touched = dict[str, set[tuple[Action, str]]]
 
@@ -128,6 +130,9 @@ def drive_gateway(ls: Lockstep) -> None:
     mesh = {**spawn, "model": "", "mesh_b64": mesh_b64, "mesh_format": "glb"}
     send(run, c, op="call_service", service="/sarw/spawn_hologram", id="s2", args=mesh)
     send(run, c, op="call_service", service="/sarw/remove_hologram", id="r", args={"id": "no-such-hologram"})
+    # a hand-over's two halves, refused (nobody offered h1 that hologram, h1 holds nothing)
+    send(run, c, op="call_service", service="/sarw/accept", id="acc", args={"hologram_id": holo})
+    send(run, c, op="call_service", service="/sarw/offer", id="off", args={"hologram_id": holo, "to_agent": "r1"})
     send(run2, provider, op="advertise_service", service="/add", type="rospy_tutorials/AddTwoInts")
     send(run, c, op="call_service", service="/add", id="a", args={"a": 1, "b": 2})
     ls.run_until(ls.clock.now() + 1.0)
@@ -141,16 +146,22 @@ def touched(tmp_path_factory: pytest.TempPathFactory) -> tuple[Touched, dict[str
     for i in range(2):  # a robot camera's images, and their depth
         cv2.imwrite(str(tmp / "color" / f"{i:04d}.png"), np.full((48, 64, 3), 40 * i, np.uint8))
         cv2.imwrite(str(tmp / "depth" / f"{i:04d}.png"), np.full((48, 64), 1500, np.uint16))
-    sc = load_scenario(SCENARIO)
+    game = tmp / "game.yaml"
+    game.write_text((REPO / "sarw_edge" / "data" / "scenarios" / f"{SCENARIO}.yaml").read_text() + TABLE_ROBOT)
+    sc = load_scenario(str(game))
     rates = Rates(camera_hz=1.0, keypoints_hz=5.0, vpt_regions_hz=0.5)
     ls = Lockstep(workspace=WS, seed=0, health=True)
     got = record(ls)
     nodes: dict[str, Any] = {}
     try:
-        specs = [(s.kind, s.id, s.params) for s in game_nodes(sc, SCENARIO, rates, aligned_headsets=False)]
+        specs = [(s.kind, s.id, s.params) for s in game_nodes(sc, str(game), rates, aligned_headsets=False)]
         for kind, _, params in specs:
             if kind == "coordinator":
                 params["per_hologram_state"] = True
+            if kind == "sim-robot":
+                params["avoid_bodies"] = True  # as the paper's model runs it: other robots' truths
+            if kind == "robot-agent" and params.get("robot_id") == "r2":
+                params["delivery"] = "table"
         holo = sc.holograms[-1].id
         specs += [
             # the variants of kinds whose subscriptions depend on parameters

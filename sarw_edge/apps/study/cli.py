@@ -4,6 +4,7 @@
 
     sarw-edge sim study --trials 10 --seed 0 --out runs/study [--record runs/study/mcap]
     sarw-edge sim figures --recordings runs/study/mcap --out runs/again   the figures from recordings alone
+    sarw-edge sim sweep --trials 10 --out runs/sweep --report docs/study.md   one factor at a time
     sarw-edge sim game [--scenario paper-1h1r] [--seed 1]     one game, lockstep, printed
     sarw-edge sim scenarios                                   the built-in scenarios
     sarw-edge sim device --scenario compact-1h1r --out x.yaml  a device file that plays it live
@@ -55,6 +56,13 @@ def _parser() -> argparse.ArgumentParser:
         "(default); --no-alignment: headsets report in map, as if perfectly aligned",
     )
     st.add_argument(
+        "--robot-model",
+        default="paper",
+        help="the robot model (sarw_edge/apps/study/models.py): paper (default: measured traits, hand-over), "
+        "ideal (the study before: the base's limits, no delays, the robot delivers to the table), paper-table, "
+        "paper-rule, paper-ideal-traits",
+    )
+    st.add_argument(
         "--robot-max-speed",
         type=float,
         default=0.0,
@@ -64,6 +72,16 @@ def _parser() -> argparse.ArgumentParser:
     fg = sub.add_parser("figures", help="the study's table and figures again, from its recordings alone")
     fg.add_argument("--recordings", type=Path, required=True, metavar="DIR", help="a study's --record folder")
     fg.add_argument("--out", type=Path, default=Path("runs/figures"), help="folder for the figures")
+    sw = sub.add_parser("sweep", help="what the robot's benefit depends on: one factor at a time, in parallel")
+    sw.add_argument("--trials", type=int, default=10, help="games per cell (N >= 10 for the report)")
+    sw.add_argument("--seed", type=int, default=0)
+    sw.add_argument("--out", type=Path, default=Path("runs/sweep"), help="cache (resumable) and sweep.json")
+    sw.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
+    sw.add_argument("--factor", action="append", default=None, help="only this factor (repeatable)")
+    sw.add_argument("--time-limit", type=float, default=900.0)
+    sw.add_argument("--report", type=Path, default=None, help="write the report here (figures beside it in study/)")
+    sw.add_argument("--no-progress", action="store_true")
+    sw.add_argument("--cached-only", action="store_true", help="play nothing: report what the cache holds")
     gm = sub.add_parser("game", help="play one game under the lockstep driver and print it")
     gm.add_argument("--scenario", default="paper-1h1r")
     gm.add_argument("--seed", type=int, default=1)
@@ -122,6 +140,7 @@ def _export(ns: argparse.Namespace) -> int:
 
 
 def _study(ns: argparse.Namespace) -> int:
+    from sarw_edge.apps.study.models import robot_model
     from sarw_edge.apps.study.study import STUDY_FILES, StudyConfig, run_study, stderr, table
 
     if ns.trials < 1:
@@ -137,7 +156,9 @@ def _study(ns: argparse.Namespace) -> int:
         agent_params=agent,
         figures=not ns.no_figures,
         record_dir=ns.record,
+        robot_model=ns.robot_model,
     )
+    robot_model(ns.robot_model)  # an unknown model is a user's mistake, before any game runs
     results = run_study(cfg, ns.out, None if ns.no_progress else stderr())
     print(table(results))
     written = ", ".join(sorted(p.name for p in ns.out.iterdir() if p.name in STUDY_FILES))
@@ -152,6 +173,34 @@ def _figures(ns: argparse.Namespace) -> int:
     results, paths = figures_from_recordings(ns.recordings, ns.out)
     print(table(results))
     print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _sweep(ns: argparse.Namespace) -> int:
+    from sarw_edge.apps.study.report import report, write_figures
+    from sarw_edge.apps.study.sweep import FACTORS, SweepConfig, run_sweep, stderr
+
+    if ns.trials < 1:
+        print("error: --trials: expected at least 1", file=sys.stderr)
+        return 2
+    unknown = [f for f in ns.factor or [] if f not in FACTORS]
+    if unknown:
+        print(f"error: --factor: expected one of {sorted(FACTORS)}, got {unknown}", file=sys.stderr)
+        return 2
+    if ns.workers < 0:
+        print("error: --workers: expected >= 0", file=sys.stderr)
+        return 2
+    cfg = SweepConfig(ns.trials, ns.seed, ns.out, ns.workers, ns.time_limit, ns.factor, cached_only=ns.cached_only)
+    sweep = run_sweep(cfg, None if ns.no_progress else stderr)
+    ns.out.mkdir(parents=True, exist_ok=True)
+    (ns.out / "sweep.json").write_text(json.dumps(sweep, indent=1, sort_keys=True) + "\n")
+    print(f"{sweep['played']} games played, {sum(len(v) for v in sweep['records'].values())} in {ns.out}/sweep.json")
+    if ns.report is not None:
+        fig_dir = ns.report.parent / "study"
+        figures = write_figures(sweep, fig_dir, ns.time_limit)
+        command = f"sarw-edge sim sweep --trials {ns.trials} --seed {ns.seed} --time-limit {ns.time_limit:g} --report {ns.report}"
+        ns.report.write_text(report(sweep, figures, "study", ns.time_limit, command))
+        print(f"wrote {ns.report} and {len(figures)} figures in {fig_dir}")
     return 0
 
 
@@ -204,6 +253,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _study(ns)
         if ns.command == "game":
             return _game(ns)
+        if ns.command == "sweep":
+            return _sweep(ns)
         if ns.command == "figures":
             return _figures(ns)
         if ns.command == "device":
