@@ -72,7 +72,7 @@ from sarw_edge.protocol.frames import (
 from sarw_edge.vpt.assign import Incarnation, WorkerSet
 from sarw_edge.vpt.fov import Headset, fov_of
 from sarw_edge.vpt.models import CasterCache, hologram_from_state
-from sarw_edge.vpt.objects import ObjectParams, object_vpt
+from sarw_edge.vpt.objects import IncrementalObjects, ObjectParams, object_vpt
 from sarw_edge.vpt.raycast import Backend
 from sarw_edge.vpt.regions import RegionMap, RegionParams, RegionStatic, VoxelGrid, room_grid
 from sarw_edge.vpt.scene import StaticScene, VptHologram
@@ -99,7 +99,12 @@ class VptWorkerParams:
     worker's presence re-announcement (besides the one answering a newcomer).
     ``forget_s``: a human unheard for this long is dropped with its caches.
     ``align_tol_m``, ``align_tol_deg``: how far a headset's alignment must move
-    before its headset-frame mesh is moved (and its BVH rebuilt)."""
+    before its headset-frame mesh is moved (and its BVH rebuilt).
+    ``incremental``: recompute what changed only (a turning head: angles and
+    FoV, no rays; a moving hologram: its rays and those of the holograms it
+    may hide; :class:`~sarw_edge.vpt.objects.IncrementalObjects`); off, every
+    change recomputes every human's every hologram (the old way, kept to
+    measure against)."""
 
     objects_hz: float = 10.0
     regions_hz: float = 2.0
@@ -119,6 +124,7 @@ class VptWorkerParams:
     forget_s: float = 60.0
     align_tol_m: float = 0.02
     align_tol_deg: float = 0.5
+    incremental: bool = True
 
 
 @dataclass
@@ -132,6 +138,7 @@ class _Human:
     next_regions: float = 0.0
     last_key: tuple[object, ...] | None = None
     last_objects: list[VptObject] = field(default_factory=list)
+    objects: IncrementalObjects = field(default_factory=IncrementalObjects)
 
 
 @dataclass
@@ -348,10 +355,13 @@ class VptWorker(Node[VptWorkerParams]):
                 cached = (sig, hologram_from_state(s, model, self.casters, self.params.samples))
                 self._holo_cache[hid] = cached
             out.append(cached[1])
-        self._holograms = out
         self._holo_dirty = False
-        self._holo_version += 1
-        return out
+        if len(out) != len(self._holograms) or any(a is not b for a, b in zip(out, self._holograms, strict=False)):
+            # a state frame that changes nothing (the coordinator's keepalive
+            # table) leaves every human's result valid
+            self._holograms = out
+            self._holo_version += 1
+        return self._holograms
 
     def _mesh_ready(self, human_id: str) -> bool:
         parts = self.meshes.get(human_id)
@@ -430,7 +440,10 @@ class VptWorker(Node[VptWorkerParams]):
         scene = scene_info[2] if scene_info is not None else None
         key = (h.eye.tobytes(), h.R.tobytes(), self._holo_version, scene_info[:2] if scene_info else None)
         if key != h.last_key:
-            h.last_objects = object_vpt(scene, h.eye, h.R, holos, self.fov, self.object_params)
+            if self.params.incremental:
+                h.last_objects = h.objects.update(scene, h.eye, h.R, holos, self.fov, self.object_params)
+            else:
+                h.last_objects = object_vpt(scene, h.eye, h.R, holos, self.fov, self.object_params)
             h.last_key = key
             self.count("objects_computed")
         self.publish(
@@ -483,6 +496,7 @@ class VptWorker(Node[VptWorkerParams]):
             "workers": float(len(self.workers.members())),
             "holograms": float(len(self._holograms)),
             "models": float(len(self.models)),
+            "object_rows_computed": float(sum(h.objects.rows_computed for h in self.humans.values())),
         }
 
 

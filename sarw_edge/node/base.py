@@ -31,6 +31,7 @@ Its file is its registration: a node kind ``foo-bar`` is the module
 from __future__ import annotations
 
 import logging
+import math
 import os
 import uuid
 from collections.abc import Callable
@@ -104,6 +105,9 @@ class Node(Generic[P]):
         self.rng = np.random.default_rng(ctx.seed)
         #: ticks per second; 0 means no tick
         self.tick_hz: float = 0.0
+        #: an extra tick at this time, before the next regular one (set it with
+        #: :meth:`tick_soon`; the driver clears it once run)
+        self.tick_at: float = math.inf
         self.rejections = Rejections(self.log)
         #: the node's own failures survived (bugs), per cause ``<where>:<exception type>``
         self.errors = Failures(self.log)
@@ -114,6 +118,7 @@ class Node(Generic[P]):
         self._token: Handle | None = None
         self.state = "starting"
         self.bus.reject = self._on_reject
+        self.bus.inbox.guard = self.guard_thunk
 
     # ------------------------------------------------------------------ identity
 
@@ -194,6 +199,13 @@ class Node(Generic[P]):
             self._handles.remove(handle)
         handle.undeclare()
 
+    def tick_soon(self, t: float) -> None:
+        """Tick at ``t`` too, before the next regular tick (a node that holds
+        work until a moment): the driver's wait is cut short to keep it."""
+        if t < self.tick_at:
+            self.tick_at = t
+            self.bus.inbox.wake()
+
     def count(self, name: str, n: float = 1.0) -> None:
         self.counters[name] = self.counters.get(name, 0.0) + n
 
@@ -265,26 +277,32 @@ class Node(Generic[P]):
         """Publish the health frame, guarded (drivers call this)."""
         self.guarded("health", "health", self.publish_health)
 
-    def serve_inbox(self, timeout: float = 0.0, limit: int = 100_000) -> int:
-        """Drain the bus's inbox under the guard: a thunk posted straight to the
-        inbox (not through a guarded handler) that raises is counted the same
-        way, and the thunks after it still run. Returns how many ran."""
-        inbox = self.bus.inbox
-        ran = 0
-        while True:
-            try:
-                return ran + inbox.drain(timeout, limit)
-            except (FatalError, MemoryError):
+    def guard_thunk(self, fn: Callable[..., None], args: tuple[Any, ...]) -> None:
+        """The inbox's guard (:attr:`Inbox.guard <sarw_edge.bus.base.Inbox.guard>`):
+        every thunk, drained on the node's thread or run inline on a
+        transport's, runs in it. A thunk posted straight to the inbox (not
+        through a guarded handler) that raises is counted as ``inbox`` like a
+        handler's failure, and the thunks after it still run; a failure a
+        guarded handler already counted is not counted twice. Only a
+        :class:`~sarw_edge.errors.FatalError` (and, under ``raise_errors``, the
+        counted bug) escapes: the driver's drain raises it and the node ends."""
+        try:
+            fn(*args)
+        except (FatalError, MemoryError):
+            raise
+        except SarwError as err:
+            self.rejections.record("inbox", err, self.clock.now())
+        except Exception as err:
+            if not getattr(err, "sarw_counted", False):
+                self.errors.record("inbox", err, self.clock.now())
+                err.sarw_counted = True  # type: ignore[attr-defined]
+            if self.ctx.raise_errors:
                 raise
-            except SarwError as err:
-                self.rejections.record("inbox", err, self.clock.now())
-            except Exception as err:
-                if not getattr(err, "sarw_counted", False):
-                    self.errors.record("inbox", err, self.clock.now())
-                if self.ctx.raise_errors:
-                    raise
-            ran += 1
-            timeout = 0.0
+
+    def serve_inbox(self, timeout: float = 0.0, limit: int = 100_000) -> int:
+        """Drain the bus's inbox (each thunk under :meth:`guard_thunk`); raises
+        only what must end the node. Returns how many ran."""
+        return self.bus.inbox.drain(timeout, limit)
 
     # ------------------------------------------------------------------ lifecycle (drivers call these)
 
@@ -351,7 +369,7 @@ class Node(Generic[P]):
         """Subscribe, declare queryables, set ``tick_hz``."""
 
     def tick(self, now: float) -> None:
-        """Called at ``tick_hz``."""
+        """Called at ``tick_hz``, and once at ``tick_at`` when a node sets it."""
 
     def stop(self) -> None:
         """Called once before the node's declarations go."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -40,7 +41,13 @@ class Lockstep:
     ``seed * 1000 + i``)."""
 
     def __init__(
-        self, workspace: str = "sim", seed: int = 0, start: float = 0.0, health: bool = True, strict: bool = True
+        self,
+        workspace: str = "sim",
+        seed: int = 0,
+        start: float = 0.0,
+        health: bool = True,
+        strict: bool = True,
+        meter: bool = False,
     ) -> None:
         self.workspace = workspace
         #: a node's bug (not a rejection) is re-raised once counted, so a test
@@ -53,6 +60,9 @@ class Lockstep:
         self.health = health
         self.log = logging.getLogger("sarw_edge.lockstep")
         self._counter = 0
+        #: with ``meter``: CPU seconds (this thread's) spent per endpoint name
+        #: (a node's id): its ticks, health frames and the handlers its inbox ran
+        self.cpu: dict[str, float] | None = {} if meter else None
 
     def add(
         self,
@@ -125,8 +135,13 @@ class Lockstep:
             ran = 0
             nodes = {id(s.bus): s.node for s in self.slots}
             for bus in list(self.network.endpoints):
+                if bus.inbox.empty():
+                    continue
                 node = nodes.get(id(bus))
+                t0 = time.thread_time() if self.cpu is not None else 0.0
                 ran += node.serve_inbox(limit=10_000) if node is not None else bus.inbox.drain(limit=10_000)
+                if self.cpu is not None:
+                    self.cpu[bus.name] = self.cpu.get(bus.name, 0.0) + time.thread_time() - t0
             total += ran
             if ran == 0:
                 return total
@@ -138,6 +153,7 @@ class Lockstep:
         for s in self.slots:
             if s.node.tick_hz > 0:
                 t = min(t, s.next_tick)
+            t = min(t, s.node.tick_at)
             if self.health:
                 t = min(t, s.next_health)
         return t
@@ -153,15 +169,22 @@ class Lockstep:
         if self.network.fire_due(now + _EPS):  # query timeouts
             self.settle()
         for s in list(self.slots):
+            t0 = time.thread_time() if self.cpu is not None else 0.0
             if s.node.tick_hz > 0 and s.next_tick <= now + _EPS:
+                s.node.tick_at = math.inf
                 s.node.step(now)
                 period = 1.0 / s.node.tick_hz
                 s.next_tick += period
                 if s.next_tick <= now + _EPS:  # a node that changed its rate
                     s.next_tick = now + period
+            elif s.node.tick_at <= now + _EPS:  # an extra tick the node asked for
+                s.node.tick_at = math.inf
+                s.node.step(now)
             if self.health and s.next_health <= now + _EPS:
                 s.node.report_health()
                 s.next_health = now + 1.0 / s.node.ctx.health_hz
+            if self.cpu is not None:
+                self.cpu[s.bus.name] = self.cpu.get(s.bus.name, 0.0) + time.thread_time() - t0
             self.settle()
         return now
 

@@ -17,6 +17,7 @@ import sys
 import threading
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -49,7 +50,13 @@ class NodeSpecArgs:
 
 
 def load_params(cls: type[Node[Any]], params: Any, where: str) -> Any:
-    """Parse ``params`` (a mapping, JSON text or ``None``) strictly into ``cls.Params``."""
+    """Parse ``params`` (a mapping, JSON text, ``@FILE`` naming a file of JSON
+    text, or ``None``) strictly into ``cls.Params``."""
+    if isinstance(params, str) and params.startswith("@"):
+        try:
+            params = Path(params[1:]).read_text()
+        except OSError as err:
+            raise ConfigError(f"{where}: cannot read {params[1:]!r}: {err.strerror}", field=where) from None
     if isinstance(params, str):
         try:
             params = json.loads(params) if params.strip() else {}
@@ -81,6 +88,9 @@ def build_node(args: NodeSpecArgs, bus: Any) -> Node[Any]:
 
 #: set by ``sarw-edge up`` in its children: a node whose supervisor vanished stops
 ENV_SUPERVISOR = "SARW_SUPERVISOR_PID"
+#: ``0``: every sample waits for the node's own thread, never handled on
+#: zenoh's (the old way; the benchmarks compare the two)
+ENV_INLINE = "SARW_INLINE_HANDLERS"
 
 
 def _watch(node: Node[Any], stop: threading.Event) -> None:
@@ -130,7 +140,7 @@ def run_node_process(args: NodeSpecArgs, settings: Any) -> int:
         watcher = threading.Thread(target=_watch, args=(node, stop), daemon=True)
         watcher.start()
         log.info("%s %s/%s incarnation %s running", args.kind, args.device_id, args.node_id, node.ctx.incarnation)
-        run_node(node, stop)
+        run_node(node, stop, inline=os.environ.get(ENV_INLINE, "1") != "0")
         code = EXIT_OK
         if getattr(node, "finished", False):
             log.info("%s/%s finished", args.device_id, args.node_id)

@@ -20,9 +20,23 @@ one JSON object per line:
   16 clients (measured as above), or the baseline tree's; target 10,000. ``gateway_cpu_us_per_msg`` is the
   gateway process's CPU time per delivered message (a figure that a loaded
   machine does not distort the way it distorts the rate).
-* ``e2e_move_p99_ms``: a hologram moved by a robot (a zenoh session in this
-  process, holding it through the coordinator) at 100 Hz until a headset
-  client of gateway A sees the new state. Budget (the README's table): 2 ms.
+* ``e2e_move_p99_ms``: a hologram moved by a headset app (a client of
+  gateway A, whose gateway claims it for its human) at 100 Hz until every
+  subscriber has it, a headset app on gateway B and a zenoh subscriber of
+  the coordinator's states (the later of the two per move). Budget (the
+  README's table): 2 ms. Its ``robot_p99_ms``: a hologram moved by a robot
+  (a zenoh session in this process, holding it through the coordinator)
+  until a headset client of gateway A sees the new state. With
+  ``--queued`` the baseline is this checkout with ``SARW_INLINE_HANDLERS=0``
+  (every sample waits for its node's thread, the old receive path), in turn.
+* ``gateway_saturation_msgs_per_s``: the offered rate of 8 + 8 clients (two
+  sending processes of four, started together) doubles from 2,000 msgs/s
+  until delivery falls behind (under 90% of what was sent); the saturation
+  throughput is the most delivered, then the latency (the publisher's stamp
+  to the subscriber, one clock, on one of the eight topics) at 50% and 90%
+  of it. Baseline: the reference server, which saturates one core at about
+  2,800 msgs/s with 8 + 8 clients and, sent more, buffers without bound
+  (latency of seconds); at 200 Hz its latency is p50 1.1 ms, p99 1.6 ms.
 * ``gateway_known_type_publish_us``: the hub's cost per PoseStamped from a
   publisher to a subscriber (in this process, no sockets) when the type is
   known (checked and filled, :mod:`sarw_edge.gateway.rostypes`), against the
@@ -83,11 +97,13 @@ NODE_MODE = "peer"
 
 #: the checkout whose nodes run (this one, or ``--baseline-tree``)
 TREE = REPO
+#: more environment for the node processes (``--queued``: the old receive path)
+NODE_ENV: dict[str, str] = {}
 
 
 def spawn_node(kind: str, node_id: str, zport: int, params: dict[str, Any]) -> subprocess.Popen[bytes]:
     cmd = node_command(kind, node_id, zport, params, workspace=WS, mode=NODE_MODE)
-    env = {**os.environ, "PYTHONPATH": str(TREE)}
+    env = {**os.environ, "PYTHONPATH": str(TREE), **NODE_ENV}
     return subprocess.Popen(cmd, cwd=TREE, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -199,6 +215,161 @@ async def subscribers(port: int, seconds: float, pub_cmd: list[str], gw_pid: int
     return (c1 - c0) / (t1 - t0), (cpu1 - cpu0) / max(1, c1 - c0) * 1e6
 
 
+async def load_publishers(
+    port: int, rate: float, seconds: float, stamped: bool, first: int = 0, count: int = 8
+) -> None:
+    """``count`` clients, client i publishing on /load/<first + i>, ``rate`` in
+    all; prints ``sent N S`` (messages, seconds of sending) when done.
+    ``stamped``: the messages on /load/0 carry their send time (latency is
+    timed on that topic only, so that the clients' own JSON work stays small)."""
+    conns = [await ws(port) for _ in range(count)]
+    topics = [f"/load/{first + i}" for i in range(count)]
+    for t, c in zip(topics, conns, strict=True):
+        await c.send(json.dumps({"op": "advertise", "topic": t, "type": "geometry_msgs/PoseStamped"}))
+    await asyncio.sleep(1.0)
+    texts = [json.dumps({"op": "publish", "topic": t, "msg": pose_stamped(1.0, 0)}) for t in topics]
+    print("ready", flush=True)
+    # every sending process starts when the parent says (a loaded machine starts processes unevenly)
+    await asyncio.get_running_loop().run_in_executor(None, sys.stdin.readline)
+    per = rate / len(conns)
+    batch = max(1, min(10, int(per / 200)))  # at low rates, one at a time: latency is measured
+    t0 = time.perf_counter()
+    k = 0
+    sent = 0
+    while time.perf_counter() - t0 < seconds:
+        for t, text, c in zip(topics, texts, conns, strict=True):
+            for _ in range(batch):
+                if stamped and t == "/load/0":
+                    text = json.dumps({"op": "publish", "topic": t, "msg": pose_stamped(time.time(), sent)})
+                await c.send(text)
+                sent += 1
+        k += batch
+        await asyncio.sleep(max(0.0, t0 + k / per - time.perf_counter()))
+    elapsed = time.perf_counter() - t0
+    for c in conns:
+        await c.close()
+    print(f"sent {sent} {elapsed:.4f}", flush=True)
+
+
+async def load_step(port: int, rate: float, seconds: float, gw_pid: int, stamped: bool) -> dict[str, Any]:
+    """One offered rate: delivered msgs/s over the middle of the run, what was
+    sent, the gateway's CPU per delivered message, latencies when stamped."""
+    conns = [await ws(port) for _ in range(8)]
+    for i, c in enumerate(conns):
+        await c.send(json.dumps({"op": "subscribe", "topic": f"/load/{i}", "type": "geometry_msgs/PoseStamped"}))
+    counts = [0] * 8
+    lat: list[float] = []
+    window = [float("inf"), float("inf")]
+
+    async def reader(i: int, c: ClientConnection) -> None:
+        async for m in c:
+            counts[i] += 1
+            if stamped and i == 0:
+                now = time.time()
+                if window[0] <= now <= window[1]:
+                    lat.append(now - stamp_of(json.loads(m)["msg"]))
+
+    tasks = [asyncio.create_task(reader(i, c)) for i, c in enumerate(conns)]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    procs = []
+    for first in (0, 4):  # two sending processes of four clients: the load has two cores to use
+        cmd = [sys.executable, __file__, "--role", "load", "--port", str(port), "--rate", str(rate / 2)]
+        cmd += ["--seconds", str(seconds), "--first", str(first), "--count", "4"]
+        procs.append(
+            subprocess.Popen(
+                cmd + (["--stamped"] if stamped else []),
+                cwd=REPO,
+                env=env,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+        )
+    outs: list[str] = []
+    loop = asyncio.get_running_loop()
+    try:
+        for proc in procs:  # a loaded machine starts a process slowly: wait for both
+            assert proc.stdout is not None
+            line_ = await loop.run_in_executor(None, proc.stdout.readline)
+            if line_.strip() != "ready":
+                raise SystemExit(f"publisher: {line_!r}")
+        for proc in procs:
+            assert proc.stdin is not None
+            proc.stdin.write("go\n")
+            proc.stdin.flush()
+        # measure over the middle of the run: from half a second in
+        await asyncio.sleep(0.5)
+        c0, t0, cpu0 = sum(counts), time.perf_counter(), cpu_seconds(gw_pid)
+        window[0], window[1] = time.time(), time.time() + seconds - 1.0
+        await asyncio.sleep(seconds - 1.0)
+        c1, t1, cpu1 = sum(counts), time.perf_counter(), cpu_seconds(gw_pid)
+        for proc in procs:
+            out, _ = await loop.run_in_executor(None, proc.communicate)
+            outs.append(out or "")
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+    for t in tasks:
+        t.cancel()
+    for c in conns:
+        await c.close()
+    sent_rate = 0.0
+    for out in outs:
+        words = out.split()
+        sent_rate += float(words[1]) / float(words[2]) if len(words) == 3 and words[0] == "sent" else float("nan")
+    delivered = (c1 - c0) / (t1 - t0)
+    return {
+        "offered": rate,
+        "sent": round(sent_rate, 1),
+        "delivered": round(delivered, 1),
+        "cpu_us_per_msg": round((cpu1 - cpu0) / max(1, c1 - c0) * 1e6, 1),
+        "gateway_cpu_pct": round((cpu1 - cpu0) / (t1 - t0) * 100, 1),
+        "latency": lat,
+    }
+
+
+def saturation(port: int, gw_pid: int, seconds: float, start: float = 2000.0, top: float = 128_000.0) -> dict[str, Any]:
+    """Double the offered rate until delivery falls behind what was sent;
+    then the latency at 50% and 90% of the most delivered."""
+    steps: list[dict[str, Any]] = []
+    rate = start
+    limit = "the load generator"
+    while rate <= top:
+        st = asyncio.run(load_step(port, rate, seconds, gw_pid, stamped=False))
+        steps.append(st)
+        time.sleep(1.0)  # what a saturated gateway still holds drains (or drops) first
+        if st["delivered"] < 0.9 * st["sent"]:
+            limit = "delivery fell behind"
+            break
+        if st["sent"] < 0.9 * rate:
+            break  # the clients cannot offer more: the figure is a lower bound
+        rate *= 2
+    sat = max(st["delivered"] for st in steps)
+    at: dict[str, Any] = {}
+    for share in (0.5, 0.9):
+        st = asyncio.run(load_step(port, share * sat, seconds, gw_pid, stamped=True))
+        time.sleep(1.0)
+        lat = np.array(st["latency"]) * 1e3
+        at[f"at{int(share * 100)}"] = {
+            "offered": round(share * sat),
+            "delivered": st["delivered"],
+            "p50_ms": round(float(np.median(lat)), 3) if len(lat) else None,
+            "p99_ms": round(float(np.percentile(lat, 99)), 3) if len(lat) else None,
+        }
+    return dict(
+        value=sat,
+        baseline=2800.0,
+        ratio=round(sat / 2800.0, 3),
+        limit=limit,
+        latency_at_50pct=at["at50"],
+        latency_at_90pct=at["at90"],
+        steps=[{k: v for k, v in st.items() if k != "latency"} for st in steps],
+        baseline_source="reference rosbridge_suite 0.11.17 (ROS 1), 8 + 8 clients, 2 cores: about 2,800 msgs/s "
+        "at one core, unbounded buffering beyond; 200 Hz latency p50 1.1 ms, p99 1.6 ms",
+    )
+
+
 # --------------------------------------------------------------------------- e2e move
 
 
@@ -266,6 +437,88 @@ async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
         bus.close()
 
 
+def _zenoh_positions(bus: Any, hologram_id: str, into: dict[float, float]) -> Any:
+    """Record when each position of ``hologram_id`` first comes in the
+    coordinator's states, in zenoh's callback thread (no inbox hop)."""
+
+    def on_sample(sample: Any) -> None:
+        f = decode_sample(str(sample.key_expr), sample.payload.to_bytes())
+        now = time.perf_counter()
+        for st in getattr(f, "states", []):
+            if st.hologram_id == hologram_id:
+                into.setdefault(round(st.pose.position[0], 6), now)
+
+    return bus.session.declare_subscriber(keys.key(WS, "holograms.state"), on_sample)
+
+
+async def headset_move(port_a: int, port_b: int, zport: int, seconds: float) -> dict[str, list[float]]:
+    """A headset app on gateway A moves h2 at 100 Hz; a headset app on
+    gateway B and a zenoh subscriber watch. -> ms per move: to each, to both."""
+    bus = open_bus(WS, client_settings(zport, NODE_MODE))
+    try:
+        at_z: dict[float, float] = {}
+        zsub = _zenoh_positions(bus, "h2", at_z)
+        alice, bob = await ws(port_a), await ws(port_b)
+        await alice.send(
+            json.dumps({"op": "advertise", "topic": "/alice/hologram/h2", "type": "geometry_msgs/PoseStamped"})
+        )
+        await bob.send(
+            json.dumps({"op": "subscribe", "topic": "/bob/hologram/h2", "type": "geometry_msgs/PoseStamped"})
+        )
+        await asyncio.sleep(0.5)
+        sent: dict[float, float] = {}
+        at_b: dict[float, float] = {}
+
+        async def reader() -> None:
+            async for m in bob:
+                x = round(json.loads(m)["msg"]["pose"]["position"]["x"], 6)
+                at_b.setdefault(x, time.perf_counter())
+
+        task = asyncio.create_task(reader())
+
+        async def send(i: int) -> float:
+            x = round(1.0 + i * 1e-3, 6)
+            msg = pose_stamped(time.time(), i)
+            msg["pose"]["position"] = {"x": x, "y": 0.5, "z": 0.8}
+            sent[x] = time.perf_counter()
+            await alice.send(json.dumps({"op": "publish", "topic": "/alice/hologram/h2", "msg": msg}))
+            return x
+
+        # until the gateway holds h2 for alice (its claim's moves wait, the newest kept)
+        i = 0
+        deadline = time.perf_counter() + 20.0
+        while not at_b and time.perf_counter() < deadline:
+            await send(i)
+            i += 1
+            await asyncio.sleep(0.01)
+        await asyncio.sleep(0.2)
+        first = i
+        n = int(seconds * 100)
+        t0 = time.perf_counter()
+        for k in range(n):
+            await send(first + k)
+            await asyncio.sleep(max(0.0, t0 + (k + 1) / 100 - time.perf_counter()))
+        await asyncio.sleep(0.5)
+        task.cancel()
+        await alice.close()
+        await bob.close()
+        zsub.undeclare()
+        xs = sorted(x for x in sent if x >= round(1.0 + first * 1e-3, 6))
+        out: dict[str, list[float]] = {"every": [], "headset": [], "zenoh": []}
+        for x in xs:
+            tb, tz = at_b.get(x), at_z.get(x)
+            if tb is not None:
+                out["headset"].append((tb - sent[x]) * 1e3)
+            if tz is not None:
+                out["zenoh"].append((tz - sent[x]) * 1e3)
+            if tb is not None and tz is not None:
+                out["every"].append((max(tb, tz) - sent[x]) * 1e3)
+        out["missed"] = [float(len(xs) - len(out["every"]))]
+        return out
+    finally:
+        bus.close()
+
+
 # --------------------------------------------------------------------------- main
 
 
@@ -312,13 +565,12 @@ def run_tree(tree: Path, args: argparse.Namespace) -> dict[str, Any]:
     out: dict[str, Any] = {}
     try:
         headsets = [{"human_id": "alice"}]
-        procs.append(
-            spawn_node(
-                "coordinator", "coord", zport, {"holograms": [{"id": "h1", "model": "tomato"}], "keepalive_hz": 1}
-            )
-        )
+        holos = [{"id": "h1", "model": "tomato"}, {"id": "h2", "model": "apple"}]
+        procs.append(spawn_node("coordinator", "coord", zport, {"holograms": holos, "keepalive_hz": 1}))
         procs.append(spawn_node("gateway", "gwa", zport, {"port": port_a, "headsets": headsets, "queue_limit": 20000}))
-        procs.append(spawn_node("gateway", "gwb", zport, {"port": port_b, "headsets": headsets}))
+        procs.append(
+            spawn_node("gateway", "gwb", zport, {"port": port_b, "headsets": [*headsets, {"human_id": "bob"}]})
+        )
         wait_port(port_a)
         wait_port(port_b)
         time.sleep(1.0)
@@ -327,6 +579,7 @@ def run_tree(tree: Path, args: argparse.Namespace) -> dict[str, Any]:
             ZENOH_ONLY.clear()
             out["move"] = np.array(asyncio.run(e2e_move(port_a, zport, args.seconds))) * 1e3
             out["zenoh"] = np.array(ZENOH_ONLY) * 1e3
+            out["head"] = asyncio.run(headset_move(port_a, port_b, zport, args.seconds))
         pub_cmd = [
             sys.executable,
             __file__,
@@ -340,6 +593,8 @@ def run_tree(tree: Path, args: argparse.Namespace) -> dict[str, Any]:
             str(args.seconds + 2),
         ]
         out["rate"], out["cpu_us"] = asyncio.run(subscribers(port_a, args.seconds + 1.0, pub_cmd, procs[1].pid))
+        if args.saturation:
+            out["saturation"] = saturation(port_a, procs[1].pid, args.seconds)
         return out
     finally:
         for p in procs:
@@ -356,7 +611,6 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else "")
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--rate", type=float, default=2000.0, help="messages/s per publishing client")
-    ap.add_argument("--role", default="main", choices=["main", "pub"])
     ap.add_argument("--port", type=int, default=0)
     ap.add_argument(
         "--node-mode",
@@ -371,14 +625,32 @@ def main() -> None:
         help="a checkout of an earlier commit (a git worktree of main): its gateway runs the same, in this run",
     )
     ap.add_argument(
-        "--rounds", type=int, default=1, help="with --baseline-tree: ours and the baseline in turn, N times"
+        "--rounds", type=int, default=1, help="with --baseline-tree or --queued: ours and the baseline in turn, N times"
     )
     ap.add_argument("--skip-move", action="store_true", help="leave out e2e_move_p99_ms")
+    ap.add_argument(
+        "--queued",
+        action="store_true",
+        help="the baseline: this checkout with every sample waiting for its node's thread (SARW_INLINE_HANDLERS=0)",
+    )
+    ap.add_argument(
+        "--saturation",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="gateway_saturation_msgs_per_s (ours only)",
+    )
+    ap.add_argument("--stamped", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--first", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--count", type=int, default=8, help=argparse.SUPPRESS)
+    ap.add_argument("--role", dest="role", choices=["main", "pub", "load"], default="main", help=argparse.SUPPRESS)
     args = ap.parse_args()
     global NODE_MODE
     NODE_MODE = args.node_mode
     if args.role == "pub":
         asyncio.run(publishers(args.port, args.rate, args.seconds))
+        return
+    if args.role == "load":
+        asyncio.run(load_publishers(args.port, args.rate, args.seconds, args.stamped, args.first, args.count))
         return
 
     known, unknown = known_type_publish()
@@ -392,10 +664,19 @@ def main() -> None:
     )
     ours: list[dict[str, Any]] = []
     base: list[dict[str, Any]] = []
-    for _ in range(args.rounds if args.baseline_tree is not None else 1):
+    global NODE_ENV
+    for _ in range(args.rounds if args.baseline_tree is not None or args.queued else 1):
+        NODE_ENV = {}
         ours.append(run_tree(REPO, args))
         if args.baseline_tree is not None:
             base.append(run_tree(args.baseline_tree.resolve(), args))
+        elif args.queued:
+            NODE_ENV = {"SARW_INLINE_HANDLERS": "0"}
+            base.append(run_tree(REPO, argparse.Namespace(**{**vars(args), "saturation": False})))
+    NODE_ENV = {}
+    base_name = (
+        str(args.baseline_tree) if args.baseline_tree is not None else "the old receive path (SARW_INLINE_HANDLERS=0)"
+    )
     pose = np.concatenate([r["pose"] for r in ours])
     p99 = float(np.percentile(pose, 99))
     extra: dict[str, Any] = {"baseline": 1.6, "ratio": round(1.6 / p99, 3)}
@@ -407,21 +688,39 @@ def main() -> None:
             "baseline": round(b99, 4),
             "ratio": round(b99 / p99, 3),
             "baseline_p50_ms": round(float(np.median(bp)), 4),
-            "baseline_source": str(args.baseline_tree),
+            "baseline_source": base_name,
         }
     line("gateway_pose_p99_ms", p99, "ms", p50_ms=round(float(np.median(pose)), 4), n=len(pose), **extra)
     if not args.skip_move:
         mv = np.concatenate([r["move"] for r in ours])
         z = np.concatenate([r["zenoh"] for r in ours])
+        every = [x for r in ours for x in r["head"]["every"]]
+        move_extra: dict[str, Any] = {}
+        if base:
+            b_every = [x for r in base for x in r["head"]["every"]]
+            move_extra = {
+                "baseline": _p(b_every, 99),
+                "ratio": round((_p(b_every, 99) or 0.0) / (_p(every, 99) or 1.0), 3),
+                "baseline_p50_ms": _p(b_every, 50),
+                "baseline_robot_p99_ms": _p([x for r in base for x in r["move"]], 99),
+                "baseline_source": base_name,
+            }
         line(
             "e2e_move_p99_ms",
-            float(np.percentile(mv, 99)),
+            _p(every, 99) or float("nan"),
             "ms",
             budget=2.0,
-            p50_ms=round(float(np.median(mv)), 4),
-            n=len(mv),
-            zenoh_only_p50_ms=round(float(np.median(z)), 4) if len(z) else None,
-            zenoh_only_p99_ms=round(float(np.percentile(z, 99)), 4) if len(z) else None,
+            p50_ms=_p(every, 50),
+            n=len(every),
+            missed=int(sum(r["head"]["missed"][0] for r in ours)),
+            headset_p99_ms=_p([x for r in ours for x in r["head"]["headset"]], 99),
+            zenoh_p99_ms=_p([x for r in ours for x in r["head"]["zenoh"]], 99),
+            robot_p99_ms=round(float(np.percentile(mv, 99)), 4),
+            robot_p50_ms=round(float(np.median(mv)), 4),
+            robot_zenoh_only_p50_ms=round(float(np.median(z)), 4) if len(z) else None,
+            robot_zenoh_only_p99_ms=round(float(np.percentile(z, 99)), 4) if len(z) else None,
+            load=round(os.getloadavg()[0], 2),
+            **move_extra,
         )
     rate = float(np.median([r["rate"] for r in ours]))
     cpu = float(np.median([r["cpu_us"] for r in ours]))
@@ -434,7 +733,7 @@ def main() -> None:
             "baseline": round(b_rate, 1),
             "ratio": round(rate / b_rate, 3),
             "baseline_cpu_us_per_msg": round(b_cpu, 1),
-            "baseline_source": str(args.baseline_tree),
+            "baseline_source": base_name,
         }
     line(
         "gateway_msgs_per_s",
@@ -445,6 +744,13 @@ def main() -> None:
         gateway_cpu_us_per_msg=round(cpu, 1),
         **extra,
     )
+    if args.saturation:
+        sat = dict(ours[0]["saturation"])
+        line("gateway_saturation_msgs_per_s", sat.pop("value"), "msgs/s", **sat)
+
+
+def _p(values: list[float], q: float) -> float | None:
+    return round(float(np.percentile(values, q)), 4) if values else None
 
 
 if __name__ == "__main__":
