@@ -63,7 +63,7 @@ sys.path.insert(0, str(REPO))
 
 from websockets.asyncio.client import ClientConnection, connect  # noqa: E402
 
-from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus  # noqa: E402
+from sarw_edge.bus.zenoh_bus import ZenohSettings, _direct, open_bus  # noqa: E402
 from sarw_edge.protocol import keys  # noqa: E402
 from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose  # noqa: E402
 from sarw_edge.protocol.sample import decode_sample  # noqa: E402
@@ -412,11 +412,14 @@ async def e2e_move(port_a: int, zport: int, seconds: float) -> list[float]:
                 if t is not None:
                     lat_z.append(time.perf_counter() - t)
 
-        # the zenoh-only leg, timed in zenoh's callback thread (no inbox hop)
+        # the zenoh-only leg, timed in zenoh's callback thread (no inbox hop, no
+        # zenoh-python hand-off thread: the direct callback the bus's subscribers use)
         zsub = bus.session.declare_subscriber(
             keys.key(WS, "holograms.state"),
-            lambda sample: on_state(
-                str(sample.key_expr), decode_sample(str(sample.key_expr), sample.payload.to_bytes())
+            _direct(
+                lambda sample: on_state(
+                    str(sample.key_expr), decode_sample(str(sample.key_expr), sample.payload.to_bytes())
+                )
             ),
         )
         key = keys.key(WS, "hologram.move", hologram_id="h1", agent_id="robot1")
@@ -448,7 +451,8 @@ def _zenoh_positions(bus: Any, hologram_id: str, into: dict[float, float]) -> An
             if st.hologram_id == hologram_id:
                 into.setdefault(round(st.pose.position[0], 6), now)
 
-    return bus.session.declare_subscriber(keys.key(WS, "holograms.state"), on_sample)
+    # on zenoh's own thread, as the bus's subscribers run (not zenoh-python's extra hand-off thread)
+    return bus.session.declare_subscriber(keys.key(WS, "holograms.state"), _direct(on_sample))
 
 
 async def headset_move(port_a: int, port_b: int, zport: int, seconds: float) -> dict[str, list[float]]:
