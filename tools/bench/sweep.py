@@ -7,7 +7,10 @@
   same run. Each game is the paper's (Human+Robot and Human cells) cut at
   ``--time-limit`` simulated seconds, so the benchmark stays short.
 
-    .venv/bin/python tools/bench/sweep.py [--trials 4] [--time-limit 30]
+    .venv/bin/python tools/bench/sweep.py [--trials 8] [--time-limit 60]
+
+With fewer, shorter games the worker processes' start (spawn imports the
+project anew) outweighs the games: 4 games of 30 s measure 0.95.
 """
 
 from __future__ import annotations
@@ -25,8 +28,8 @@ from sarw_edge.apps.study.sweep import DEFAULT, Cell, SweepConfig, run_sweep
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--trials", type=int, default=4, help="games per cell (two cells)")
-    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--trials", type=int, default=8, help="games per cell (two cells)")
+    ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--workers", type=int, default=0, help="0: every core")
     ns = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)  # the nodes' rejections are counted, not printed
