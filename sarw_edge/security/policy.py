@@ -55,6 +55,14 @@ Ceiling = dict[Action, dict[str, str]]
 
 _ALL_SUBSCRIBE: dict[str, str] = {"*": ANY}
 
+#: a robot's or a gateway's ownership queries, each as its own agents only
+_ACTING: dict[str, str] = {
+    "coord.claim": AGENT,
+    "coord.release": AGENT,
+    "coord.offer": AGENT,
+    "coord.accept": AGENT,
+}
+
 #: what each role may do at most (stream name patterns -> ANY or OWN ids);
 #: every node's health, presence and liveliness token are always allowed
 ROLES: dict[str, Ceiling] = {
@@ -86,10 +94,7 @@ ROLES: dict[str, Ceiling] = {
         Action.SUBSCRIBE: _ALL_SUBSCRIBE,
         Action.QUERY: {
             "coord.snapshot": ANY,
-            "coord.claim": AGENT,
-            "coord.release": AGENT,
-            "coord.offer": AGENT,
-            "coord.accept": AGENT,
+            **_ACTING,
             "model": ANY,
             "game.state": ANY,
         },
@@ -109,10 +114,7 @@ ROLES: dict[str, Ceiling] = {
         Action.SUBSCRIBE: _ALL_SUBSCRIBE,
         Action.QUERY: {
             "coord.snapshot": ANY,
-            "coord.claim": AGENT,
-            "coord.release": AGENT,
-            "coord.offer": AGENT,
-            "coord.accept": AGENT,
+            **_ACTING,
             "model": ANY,
             "ros.service": ANY,
             "game.state": ANY,
