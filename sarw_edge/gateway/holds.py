@@ -186,7 +186,7 @@ class Holds:
         self.holds[k] = Hold(client, human_id, hologram_id, HoldState.CLAIMING, now, now, None, sticky=True)
         return [self._claim(client, human_id, hologram_id, token, now)]
 
-    # --- hand-over (issue 17): the human takes a hologram a robot offers it
+    # --- hand-over: the human takes a hologram a robot offers it
     def accept(self, client: int, human_id: str, hologram_id: str, token: str, now: float) -> list[Effect]:
         """Take the hologram offered to ``human_id`` (a service call): answered
         like a claim, and held until released."""

@@ -172,7 +172,7 @@ class WorkspaceServices:
                 case "list_holograms":
                     self.node.request(self.node.key("coord.snapshot"), None, lambda r: self._list(ev, r))
                 case "claim" | "release" | "accept":
-                    self._claim_or_release(ev, args, now)
+                    self._hold_call(ev, args, now)
                 case "offer":
                     self._offer(ev, args, now)
                 case "spawn_hologram":
@@ -188,9 +188,9 @@ class WorkspaceServices:
         return self.node.human_of(ev.client) or f"{self.node.node_id}.c{ev.client}"
 
     def _agent(self, ev: ServiceRequested, given: str, hologram_id: str) -> str:
-        """Who a claim or release acts for: ``agent_id``, else the human the
-        connection holds the hologram for or publishes as, else its only
-        human. It must be one of the gateway's headsets' humans that the
+        """Who a claim, release, accept or offer acts for: ``agent_id``, else
+        the human the connection holds the hologram for or publishes as, else
+        its only human. It must be one of the gateway's headsets' humans that the
         connection's token speaks for (the access rules allow no other)."""
         speaks = sorted(h.human_id for h in self.node.params.headsets if ev.humans is None or h.human_id in ev.humans)
         agent = given
@@ -215,7 +215,8 @@ class WorkspaceServices:
             raise KeyExprError(f"field {field!r}: expected a hologram id, got ''", field=field)
         return keys.check_id(value, field)
 
-    def _claim_or_release(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+    def _hold_call(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+        """A claim, an accept (both answered when the hold is decided) or a release."""
         holo = self._hologram_id(args["hologram_id"], "hologram_id")
         agent = self._agent(ev, args["agent_id"], holo)
         token = self.node.client_token(ev.client)
