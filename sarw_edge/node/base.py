@@ -226,7 +226,9 @@ class Node(Generic[P]):
           node's process ends, saying why;
         * any other exception is a bug: logged with its traceback, counted per
           ``<where>:<type>`` (``where`` names the handler or step), and the node
-          goes on (re-raised after counting when ``ctx.raise_errors``).
+          goes on (re-raised after counting when ``ctx.raise_errors``). A bug an
+          inner guard already counted (re-raised through this one) is not
+          counted again.
 
         Returns ``fn``'s result, or ``None`` when it raised."""
         try:
@@ -236,9 +238,10 @@ class Node(Generic[P]):
         except SarwError as err:
             self.rejections.record(key, err, self.clock.now())
         except Exception as err:
-            self.errors.record(where, err, self.clock.now())
-            if self.ctx.raise_errors:
+            if not getattr(err, "sarw_counted", False):
+                self.errors.record(where, err, self.clock.now())
                 err.sarw_counted = True  # type: ignore[attr-defined]
+            if self.ctx.raise_errors:
                 raise
         return None
 
@@ -286,18 +289,7 @@ class Node(Generic[P]):
         guarded handler already counted is not counted twice. Only a
         :class:`~sarw_edge.errors.FatalError` (and, under ``raise_errors``, the
         counted bug) escapes: the driver's drain raises it and the node ends."""
-        try:
-            fn(*args)
-        except (FatalError, MemoryError):
-            raise
-        except SarwError as err:
-            self.rejections.record("inbox", err, self.clock.now())
-        except Exception as err:
-            if not getattr(err, "sarw_counted", False):
-                self.errors.record("inbox", err, self.clock.now())
-                err.sarw_counted = True  # type: ignore[attr-defined]
-            if self.ctx.raise_errors:
-                raise
+        self.guarded("inbox", "inbox", fn, *args)
 
     def serve_inbox(self, timeout: float = 0.0, limit: int = 100_000) -> int:
         """Drain the bus's inbox (each thunk under :meth:`guard_thunk`); raises
