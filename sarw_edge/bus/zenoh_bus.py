@@ -85,7 +85,14 @@ class ZenohSettings:
 
     ``cfg`` holds ``KEY:VALUE`` strings applied last with ``insert_json5``
     (VALUE is JSON5 text, e.g. ``transport/link/tx/lease:2000`` or
-    ``mode:"client"``)."""
+    ``mode:"client"``).
+
+    ``express`` (the default) sends every frame the bus publishes or replies
+    at once, never held back to be batched with others (zenoh's ``express``
+    QoS): sarw frames are small and their rates modest, so latency matters
+    more than the syscalls batching saves. Measured here, a ping-pong of a
+    270-byte frame between two processes every half millisecond: p99 243-318
+    us one way express, 373-627 us batched, medians within 10%."""
 
     mode: str | None = None
     listen: tuple[str, ...] | None = None
@@ -95,6 +102,7 @@ class ZenohSettings:
     cfg: tuple[str, ...] = ()
     timestamping: bool = True
     lease_ms: int | None = 1000
+    express: bool = True
 
     def __post_init__(self) -> None:
         if self.mode is not None and self.mode not in MODES:
@@ -221,10 +229,14 @@ def _close_all() -> None:
 class ZenohBus(Bus):
     """A :class:`Bus` on one Zenoh session. Drain :attr:`inbox` to run handlers."""
 
-    def __init__(self, workspace: str, session: zenoh.Session, limits: Limits = DEFAULT_LIMITS) -> None:
+    def __init__(
+        self, workspace: str, session: zenoh.Session, limits: Limits = DEFAULT_LIMITS, express: bool = True
+    ) -> None:
         super().__init__(workspace)
         self.session = session
         self.limits = limits
+        #: publishers and replies send each frame at once (:class:`ZenohSettings`)
+        self.express = express
         self._decls: list[_Decl] = []
         self._publishers: dict[str, Any] = {}
         self._lock = threading.Lock()
@@ -271,11 +283,11 @@ class ZenohBus(Bus):
                 with self._lock:  # one publisher per key, even with two publishing threads
                     pub = self._publishers.get(key)
                     if pub is None:
-                        pub = self._publishers[key] = self.session.declare_publisher(key)
+                        pub = self._publishers[key] = self.session.declare_publisher(key, express=self.express)
             if pub is not None:
                 pub.put(data, encoding=encoding)
             else:
-                self.session.put(key, data, encoding=encoding)
+                self.session.put(key, data, encoding=encoding, express=self.express)
         except Exception as err:
             raise BusError(f"publish on {key!r} failed: {zenoh_error(err)}", field="key") from err
 
@@ -382,7 +394,7 @@ class ZenohBus(Bus):
             try:
                 if not self.closed:
                     for rk, rf in replies:
-                        query.reply(rk, encode(rf), encoding=encoding_for(rf))
+                        query.reply(rk, encode(rf), encoding=encoding_for(rf), express=self.express)
             finally:
                 _finish(query)
 
@@ -496,12 +508,13 @@ class ZenohBus(Bus):
 
 def open_bus(workspace: str, settings: ZenohSettings | None = None, limits: Limits = DEFAULT_LIMITS) -> ZenohBus:
     """Open a session from ``settings`` and wrap it in a :class:`ZenohBus`."""
-    conf = (settings or ZenohSettings()).to_config()
+    settings = settings or ZenohSettings()
+    conf = settings.to_config()
     try:
         session = zenoh.open(conf)
     except Exception as err:
         raise BusError(f"cannot open a zenoh session: {zenoh_error(err)}") from err
-    return ZenohBus(workspace, session, limits)
+    return ZenohBus(workspace, session, limits, settings.express)
 
 
 def settings_from_flags(

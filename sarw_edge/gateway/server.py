@@ -39,6 +39,7 @@ import hmac
 import logging
 import ssl
 import threading
+import time
 import urllib.parse
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -83,6 +84,9 @@ class ServerConfig:
     write_timeout_s: float = 10.0
     #: the writer takes about this many bytes from a client's outbox at a time
     write_batch_bytes: int = 1024 * 1024
+    #: a client's message that comes within this long of the last flush waits
+    #: for the end of the loop's turn and goes with the others (0: never waits)
+    coalesce_s: float = 0.0005
 
 
 def matching_token(path: str, authorization: str | None, tokens: tuple[str, ...]) -> str | None:
@@ -189,6 +193,7 @@ class WebSocketServer:
         self._error: BaseException | None = None
         self._conns: dict[int, _Conn] = {}
         self._flush_scheduled = False
+        self._last_flush = 0.0
         #: websockets' send_context (>= 14) lets the writer frame a burst at once
         self._batched = hasattr(ServerConnection, "send_context")
         self.refused = 0
@@ -300,17 +305,29 @@ class WebSocketServer:
         try:
             fn(self.hub, self.clock())
         finally:
-            self._flush_soon()
+            self._flush()
 
-    def _flush_soon(self) -> None:
-        """Flush once everything ready in this turn of the loop has run: one
-        hand-over of events and one wake-up per writer per burst."""
-        if not self._flush_scheduled and self.loop is not None:
+    def _flush_received(self) -> None:
+        """After a client's message: flush at once when the gateway was quiet
+        (a headset's move goes on to zenoh in this turn of the loop, not the
+        next), else at the end of this turn, with whatever else arrives in it
+        (under load the node takes a burst of events at a time, not each on
+        its own: that hand-over costs about 12 us)."""
+        if self._flush_scheduled:
+            return
+        if time.perf_counter() - self._last_flush >= self.config.coalesce_s or self.loop is None:
+            self._flush()
+        else:
             self._flush_scheduled = True
             self.loop.call_soon(self._flush)
 
     def _flush(self) -> None:
+        """Hand the hub's events to the node and wake the writers with
+        something to send. After a hub call (what the node sent, a tick) it
+        runs at once: what came from zenoh is on its way to the client in
+        this turn of the loop."""
         self._flush_scheduled = False
+        self._last_flush = time.perf_counter()
         for cid, why in self.hub.take_dropped(self.clock()):
             conn = self._conns.get(cid)
             if conn is not None:
@@ -378,7 +395,7 @@ class WebSocketServer:
                     client.receive_text(message, now)
                 else:
                     client.receive_binary(bytes(message), now)
-                self._flush_soon()
+                self._flush_received()
         except ConnectionClosed:
             pass
         finally:

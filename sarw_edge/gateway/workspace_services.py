@@ -39,9 +39,6 @@ import json
 from collections.abc import Callable
 from typing import Any, Protocol
 
-import numpy as np
-from numpy.typing import NDArray
-
 from sarw_edge.data.models import game_model_bytes
 from sarw_edge.errors import GatewayError, KeyExprError, SarwError
 from sarw_edge.gateway import rosmsg
@@ -52,7 +49,6 @@ from sarw_edge.gateway.mapping import HeadsetParams, Mapping, Role
 from sarw_edge.gateway.params import GatewayParams
 from sarw_edge.gateway.payload import dumps
 from sarw_edge.gateway.rostypes import FieldError, Types
-from sarw_edge.geometry import matrix_from_pose_msg, pose_msg_from_matrix
 from sarw_edge.holograms.model import content_hash, load_model
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
@@ -63,6 +59,7 @@ from sarw_edge.protocol.frames import (
     HologramState,
     HologramStates,
     ModelBlob,
+    Pose,
     Reply,
 )
 
@@ -94,7 +91,7 @@ class GatewayNode(Protocol):
     def human_of(self, client: int) -> str: ...
     def headset_of(self, client: int) -> HeadsetParams | None: ...
     def client_token(self, client: int) -> str: ...
-    def T_map_holo(self, human_id: str) -> NDArray[np.float64]: ...
+    def to_map(self, human_id: str, pose: Pose) -> Pose: ...
     def run_holds(self, effects: list[Effect], now: float) -> None: ...
 
 
@@ -273,7 +270,7 @@ class WorkspaceServices:
         headset = self.node.headset_of(ev.client)
         pose = rosmsg.pose_from_msg(args["pose"], headset.axes if headset else rosmsg.Axes.ROS, "pose")
         if headset is not None:  # in the headset's world: to map
-            pose = pose_msg_from_matrix(self.node.T_map_holo(headset.human_id) @ matrix_from_pose_msg(pose))
+            pose = self.node.to_map(headset.human_id, pose)
         agent = self._actor(ev)
         model_hash = content_hash(data)
         spawn = HologramSpawn(self.node.header(stream="spawn"), holo, agent, model_hash, pose)

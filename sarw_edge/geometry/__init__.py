@@ -22,6 +22,7 @@ Quick reference::
     Ts = g.matrices_from_poses(positions, quats)        # (n, 4, 4)
     T = g.matrix_from_pose_msg(frame.pose)              # protocol Pose -> (4, 4)
     pose = g.pose_msg_from_matrix(T)                    # (4, 4) -> protocol Pose
+    g.compose_pose_msgs(a, b); g.invert_pose_msg(a)     # the same on Poses, in floats (per message)
     g.quat_slerp(q0, q1, 0.3); g.yaw_from_quat(q); g.quat_multiply(a, b)
 
     buf = g.TransformBuffer(tolerance=0.1)
@@ -89,8 +90,10 @@ from sarw_edge.geometry.quaternions import (
 from sarw_edge.geometry.transforms import (
     check_points,
     check_transform,
+    compose_pose_msgs,
     concat,
     interpolate_transform,
+    invert_pose_msg,
     invert_transform,
     invert_transforms,
     level_transform,
@@ -142,6 +145,7 @@ __all__ = [
     "check_points",
     "check_quat",
     "check_transform",
+    "compose_pose_msgs",
     "concat",
     "depth_at",
     "depth_image_m",
@@ -151,6 +155,7 @@ __all__ = [
     "head_from_points",
     "head_keypoints",
     "interpolate_transform",
+    "invert_pose_msg",
     "invert_transform",
     "invert_transforms",
     "level_transform",

@@ -11,6 +11,8 @@ names are the batch forms.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -181,6 +183,53 @@ def pose_msg_from_matrix(T: ArrayLike) -> Pose:
         position=(float(p[0]), float(p[1]), float(p[2])),
         orientation=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
     )
+
+
+def _unit_quat(q: tuple[float, float, float, float], field: str) -> tuple[float, float, float, float]:
+    """``q`` normalised, in plain floats; a non-finite or zero one is
+    :func:`check_quat`'s error."""
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (1e-9 <= n < math.inf):  # False for nan too
+        check_quat(q, field)  # raises, naming what is wrong
+    return x / n, y / n, z / n, w / n
+
+
+def compose_pose_msgs(a: Pose, b: Pose) -> Pose:
+    """The pose of ``T_a @ T_b`` (``b`` given in ``a``'s frame, seen from
+    ``a``'s parent), as :func:`pose_msg_from_matrix` of the matrix product
+    gives it (the orientation normalised, ``w >= 0``), in plain floats: one
+    pose costs a few microseconds here against about 120 through matrices,
+    which a hologram move from a headset pays on its way to the coordinator.
+    A non-finite or zero orientation is a :class:`GeometryError` naming
+    ``pose.orientation``."""
+    ax, ay, az, aw = _unit_quat(a.orientation, "pose.orientation")
+    bx, by, bz, bw = _unit_quat(b.orientation, "pose.orientation")
+    # b's position rotated by a: v + 2w (u x v) + 2 u x (u x v), u the vector part
+    vx, vy, vz = b.position
+    tx, ty, tz = 2.0 * (ay * vz - az * vy), 2.0 * (az * vx - ax * vz), 2.0 * (ax * vy - ay * vx)
+    px = a.position[0] + vx + aw * tx + (ay * tz - az * ty)
+    py = a.position[1] + vy + aw * ty + (az * tx - ax * tz)
+    pz = a.position[2] + vz + aw * tz + (ax * ty - ay * tx)
+    qx = aw * bx + ax * bw + ay * bz - az * by
+    qy = aw * by - ax * bz + ay * bw + az * bx
+    qz = aw * bz + ax * by - ay * bx + az * bw
+    qw = aw * bw - ax * bx - ay * by - az * bz
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if qw < 0.0:
+        n = -n
+    for v in (px, py, pz):
+        if not math.isfinite(v):
+            raise GeometryError(f"pose.position: expected finite values, got {[px, py, pz]}", field="pose.position")
+    return Pose(position=(px, py, pz), orientation=(qx / n, qy / n, qz / n, qw / n))
+
+
+def invert_pose_msg(a: Pose) -> Pose:
+    """The pose of ``inv(T_a)``, as :func:`compose_pose_msgs` gives poses."""
+    x, y, z, w = _unit_quat(a.orientation, "pose.orientation")
+    inverse_rotation = Pose(position=(0.0, 0.0, 0.0), orientation=(-x, -y, -z, w))
+    p = compose_pose_msgs(inverse_rotation, Pose(position=a.position, orientation=(0.0, 0.0, 0.0, 1.0)))
+    return Pose(position=(-p.position[0], -p.position[1], -p.position[2]), orientation=p.orientation)
 
 
 def matrix_from_transform_msg(ts: TransformStamped) -> Array:

@@ -15,7 +15,8 @@ What flows (see :mod:`sarw_edge.gateway.mapping` for the device file):
   its spatial mesh -> ``human.mesh``; its camera -> ``human.camera``;
 * hologram states of the coordinator -> each headset, in its own world
   (``T_holo_map``, the inverse of the newest Alignment, identity until one
-  comes) and axes; a headset's hologram moves -> claimed for the human
+  comes; composed as poses in plain floats) and axes; a headset's hologram
+  moves -> claimed for the human
   (:class:`Holds`), converted to ``map``, sent as HologramMove;
 * unmapped topics -> other clients, and over zenoh as RosMessage under
   ``sarw/<ws>/ros/<topic>`` (a gateway ignores its own echo;
@@ -48,9 +49,6 @@ import threading
 from collections import deque
 from typing import Any, assert_never
 
-import numpy as np
-from numpy.typing import NDArray
-
 from sarw_edge.bus.base import Handle
 from sarw_edge.coordinator.mirror import TableMirror
 from sarw_edge.errors import GatewayError, SarwError
@@ -79,7 +77,7 @@ from sarw_edge.gateway.remote_services import ServiceRelay
 from sarw_edge.gateway.rosmsg import StampedPose
 from sarw_edge.gateway.server import InlineRunner, ServerConfig, WebSocketServer
 from sarw_edge.gateway.workspace_services import WorkspaceServices
-from sarw_edge.geometry import invert_transform, matrix_from_pose_msg, pose_msg_from_matrix
+from sarw_edge.geometry import compose_pose_msgs, invert_pose_msg
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
 from sarw_edge.protocol import keys
@@ -95,6 +93,9 @@ from sarw_edge.protocol.frames import (
     Pose,
     SpatialMesh,
 )
+
+#: a headset world not aligned yet is ``map`` itself
+_IDENTITY = Pose()
 
 
 class Gateway(Node[GatewayParams]):
@@ -147,7 +148,8 @@ class Gateway(Node[GatewayParams]):
         self.holds = hd.Holds(self.workspace, self.source, p.release_after_s, p.retry_after_s, p.claim_timeout_s)
         self.table = TableMirror()
         self.states: dict[str, HologramState] = self.table.states  # the same dict, updated in place
-        self.T_holo_map: dict[str, NDArray[np.float64]] = {}
+        #: human -> (T_map_holo, T_holo_map) of the newest Alignment, as poses
+        self.alignments: dict[str, tuple[Pose, Pose]] = {}
         self._tokens: dict[int, tuple[str, Handle]] = {}
         self._client_human: dict[int, str] = {}
         self._ev_lock = threading.Lock()
@@ -258,7 +260,10 @@ class Gateway(Node[GatewayParams]):
         queue, the oldest dropped and counted, so a burst the node thread
         cannot carry to zenoh never grows memory or latency; the rest (hologram
         moves, subscriptions, services, disconnects) are never dropped. One
-        inbox thunk serves everything queued meanwhile."""
+        inbox thunk serves everything queued meanwhile. It is delivered, not
+        posted: when the node is idle the hub's thread runs it there and then
+        (the inbox's inline path), so a headset's move reaches zenoh without
+        waiting for the node's thread to wake."""
         p = self.params
         with self._ev_lock:
             for ev in events:
@@ -273,7 +278,7 @@ class Gateway(Node[GatewayParams]):
             if self._ev_posted:
                 return
             self._ev_posted = True
-        self.bus.inbox.post(self._drain_events)
+        self.bus.inbox.deliver(self._drain_events)
 
     def _is_move(self, topic: str) -> bool:
         b = self.mapping.resolve(topic)
@@ -357,20 +362,19 @@ class Gateway(Node[GatewayParams]):
                 HeadPose(self.header(r.world_frame, stamp, stream=f"head/{r.human_id}"), r.human_id, sp.pose),
             )
             if self.params.publish_head_map:
-                T_map_head = self.T_map_holo(r.human_id) @ matrix_from_pose_msg(sp.pose)
+                head_in_map = self.to_map(r.human_id, sp.pose)
                 self.publish(
                     self._key("human.head_map", human_id=r.human_id),
                     HeadPose(
                         self.header("map", stamp, stream=f"head_map/{r.human_id}"),
                         r.human_id,
-                        pose_msg_from_matrix(T_map_head),
+                        head_in_map,
                     ),
                 )
         elif r.role is Role.HOLOGRAMS:
             for holo_id, pose_holo in self._hologram_poses(r, b, typ, ev.msg):
-                T_map_obj = self.T_map_holo(r.human_id) @ matrix_from_pose_msg(pose_holo)
+                moved = self.to_map(r.human_id, pose_holo)
                 token = self.client_token(ev.client)
-                moved = pose_msg_from_matrix(T_map_obj)
                 self.run_holds(self.holds.move(ev.client, r.human_id, holo_id, token, moved, now), now)
         elif r.role is Role.RELEASE:
             holo = rosmsg.string_from_msg(ev.msg).strip()
@@ -416,9 +420,11 @@ class Gateway(Node[GatewayParams]):
             out.append((keys.check_id(holo, "hologram_id"), sp.pose))
         return out
 
-    def T_map_holo(self, human_id: str) -> NDArray[np.float64]:
-        T = self.T_holo_map.get(human_id)
-        return np.eye(4) if T is None else invert_transform(T)
+    def to_map(self, human_id: str, pose: Pose) -> Pose:
+        """``pose``, given in the headset world of ``human_id``, in ``map``
+        (normalised; the identity until that headset's first Alignment)."""
+        aligned = self.alignments.get(human_id)
+        return compose_pose_msgs(aligned[0] if aligned is not None else _IDENTITY, pose)
 
     # ------------------------------------------------------------------ holds -> coordinator
 
@@ -514,15 +520,14 @@ class Gateway(Node[GatewayParams]):
                 self._deliver_later(r.template, dumps(rosmsg.msg_from_tf(table, r.axes, r.headset.time)))
 
     def on_alignment(self, key: str, frame: Alignment) -> None:
-        T_map_holo = matrix_from_pose_msg(frame.transform)
-        self.T_holo_map[frame.human_id] = invert_transform(T_map_holo)
+        self.alignments[frame.human_id] = (frame.transform, invert_pose_msg(frame.transform))
         live = [s for s in self.states.values() if not s.removed]
         if live:
             self._fan_out(live, frame.human_id)
 
     def _pose_for(self, r: Route, st: HologramState) -> StampedPose:
-        T = self.T_holo_map.get(r.human_id)
-        pose = st.pose if T is None else pose_msg_from_matrix(T @ matrix_from_pose_msg(st.pose))
+        aligned = self.alignments.get(r.human_id)
+        pose = st.pose if aligned is None else compose_pose_msgs(aligned[1], st.pose)
         return StampedPose(pose, r.world_frame, self.clock.now(), st.hologram_id)
 
     def _messages(self, states: list[HologramState], human_id: str | None) -> list[tuple[str, str]]:

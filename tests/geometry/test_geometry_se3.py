@@ -192,3 +192,31 @@ def test_mesh_winding_keeps_normals_outward(offset: tuple[float, ...]) -> None:
     v_rr, f_rr = g.mesh_ros_from_unity(*g.mesh_unity_from_ros(v_r, f_r))
     centers2 = v_rr[f_rr].mean(axis=1)
     assert np.all(np.sum((centers2 - c) * _normals(v_rr, f_rr), axis=1) > 0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(quat_st, vec_st, quat_st, vec_st)
+def test_pose_msgs_compose_and_invert_as_matrices_do(
+    q1: tuple[float, ...], p1: tuple[float, ...], q2: tuple[float, ...], p2: tuple[float, ...]
+) -> None:
+    a = Pose(position=p1, orientation=q1)  # type: ignore[arg-type]
+    b = Pose(position=p2, orientation=q2)  # type: ignore[arg-type]
+    want = g.pose_msg_from_matrix(g.matrix_from_pose_msg(a) @ g.matrix_from_pose_msg(b))
+    got = g.compose_pose_msgs(a, b)
+    np.testing.assert_allclose(got.position, want.position, atol=1e-9)
+    assert got.orientation[3] >= 0.0
+    assert _rot_close(np.array(got.orientation), np.array(want.orientation))
+    np.testing.assert_allclose(np.linalg.norm(got.orientation), 1.0, atol=1e-12)
+    inv = g.invert_pose_msg(a)
+    np.testing.assert_allclose(g.matrix_from_pose_msg(inv), g.invert_transform(g.matrix_from_pose_msg(a)), atol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [(0.0, 0.0, 0.0, 0.0), (float("nan"), 0.0, 0.0, 1.0), (float("inf"), 0.0, 0.0, 1.0)])
+def test_pose_msgs_with_a_bad_orientation_are_refused_naming_it(bad: tuple[float, ...]) -> None:
+    ok = Pose(position=(1.0, 2.0, 3.0), orientation=(0.0, 0.0, 0.0, 1.0))
+    broken = Pose(position=(1.0, 2.0, 3.0), orientation=bad)  # type: ignore[arg-type]
+    for a, b in ((ok, broken), (broken, ok)):
+        with pytest.raises(GeometryError, match=r"pose\.orientation"):
+            g.compose_pose_msgs(a, b)
+    with pytest.raises(GeometryError, match=r"pose\.orientation"):
+        g.invert_pose_msg(broken)
