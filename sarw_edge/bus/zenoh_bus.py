@@ -50,6 +50,7 @@ from sarw_edge.bus.base import (
     ReplyHandler,
 )
 from sarw_edge.errors import BusError, ConfigError, ProtocolError, SarwError
+from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import DEFAULT_LIMITS, Limits, encode, encoding_for
 from sarw_edge.protocol.frames import Frame
 from sarw_edge.protocol.sample import decode_sample
@@ -87,12 +88,16 @@ class ZenohSettings:
     (VALUE is JSON5 text, e.g. ``transport/link/tx/lease:2000`` or
     ``mode:"client"``).
 
-    ``express`` (the default) sends every frame the bus publishes or replies
-    at once, never held back to be batched with others (zenoh's ``express``
-    QoS): sarw frames are small and their rates modest, so latency matters
-    more than the syscalls batching saves. Measured here, a ping-pong of a
-    270-byte frame between two processes every half millisecond: p99 243-318
-    us one way express, 373-627 us batched, medians within 10%."""
+    ``express`` (the default) sends the frames of shared manipulation
+    (:data:`~sarw_edge.protocol.keys.EXPRESS_STREAMS`: hologram moves and
+    states, ownership events) and every query reply at once, never held back
+    to be batched with others (zenoh's ``express`` QoS). Measured here, a
+    ping-pong of a 270-byte frame between two processes every half
+    millisecond: p99 243-318 us one way express, 373-627 us batched, medians
+    within 10%. Every other stream stays batched: express on every key cut
+    the gateway's saturation throughput from 16-18k to 12-14k msgs/s
+    (``tools/bench/gateway.py``), its pass-through messages each costing a
+    write of their own."""
 
     mode: str | None = None
     listen: tuple[str, ...] | None = None
@@ -235,7 +240,7 @@ class ZenohBus(Bus):
         super().__init__(workspace)
         self.session = session
         self.limits = limits
-        #: publishers and replies send each frame at once (:class:`ZenohSettings`)
+        #: express streams and replies send each frame at once (:class:`ZenohSettings`)
         self.express = express
         self._decls: list[_Decl] = []
         self._publishers: dict[str, Any] = {}
@@ -283,11 +288,12 @@ class ZenohBus(Bus):
                 with self._lock:  # one publisher per key, even with two publishing threads
                     pub = self._publishers.get(key)
                     if pub is None:
-                        pub = self._publishers[key] = self.session.declare_publisher(key, express=self.express)
+                        express = self.express and keys.is_express(key)
+                        pub = self._publishers[key] = self.session.declare_publisher(key, express=express)
             if pub is not None:
                 pub.put(data, encoding=encoding)
             else:
-                self.session.put(key, data, encoding=encoding, express=self.express)
+                self.session.put(key, data, encoding=encoding, express=self.express and keys.is_express(key))
         except Exception as err:
             raise BusError(f"publish on {key!r} failed: {zenoh_error(err)}", field="key") from err
 

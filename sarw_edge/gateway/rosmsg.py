@@ -30,10 +30,6 @@ from sarw_edge.gateway.ops import canonical_type, shown
 from sarw_edge.geometry import (
     mesh_ros_from_unity,
     mesh_unity_from_ros,
-    position_ros_from_unity,
-    position_unity_from_ros,
-    quat_ros_from_unity,
-    quat_unity_from_ros,
 )
 from sarw_edge.protocol.frames import HologramState, Pose
 
@@ -169,15 +165,13 @@ def pose_from_msg(msg: Any, axes: Axes, where: str = "msg") -> Pose:
 
 
 def _quat(d: dict[str, Any], where: str) -> tuple[float, float, float, float]:
-    q = np.array(
-        [
-            _num(d, "x", where, MAX_QUAT),
-            _num(d, "y", where, MAX_QUAT),
-            _num(d, "z", where, MAX_QUAT),
-            _num(d, "w", where, MAX_QUAT),
-        ]
+    x, y, z, w = (
+        _num(d, "x", where, MAX_QUAT),
+        _num(d, "y", where, MAX_QUAT),
+        _num(d, "z", where, MAX_QUAT),
+        _num(d, "w", where, MAX_QUAT),
     )
-    n = float(np.linalg.norm(q))
+    n = math.sqrt(x * x + y * y + z * z + w * w)  # plain floats: this runs per message
     if n == 0.0:  # a default-constructed message (all fields filled with zeros) is no pose
         raise ConversionError(
             f"field {where!r}: expected a unit quaternion, got all zeros (a message of defaults is not a pose)",
@@ -185,25 +179,23 @@ def _quat(d: dict[str, Any], where: str) -> tuple[float, float, float, float]:
         )
     if not 0.5 < n < 1.5:
         raise ConversionError(f"field {where!r}: expected a unit quaternion, got norm {n:.3g}", field=where)
-    x, y, z, w = (q / n).tolist()
-    return (x, y, z, w)
+    return (x / n, y / n, z / n, w / n)
 
 
 def pose_in(position: tuple[float, float, float], quat: tuple[float, float, float, float], axes: Axes) -> Pose:
-    """A pose as the message holds it -> ROS axes."""
+    """A pose as the message holds it -> ROS axes (the same permutations as
+    :mod:`sarw_edge.geometry.unity`, on plain floats: this runs per message)."""
     if axes is Axes.UNITY:
-        p = position_ros_from_unity(position)
-        q = quat_ros_from_unity(quat)
-        return Pose((float(p[0]), float(p[1]), float(p[2])), (float(q[0]), float(q[1]), float(q[2]), float(q[3])))
+        (ux, uy, uz), (qx, qy, qz, qw) = map(float, position), map(float, quat)
+        return Pose((uz, -ux, uy), (-qz, qx, -qy, qw))
     return Pose(position, quat)
 
 
 def pose_out(pose: Pose, axes: Axes) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """A pose in ROS axes -> as the message should hold it."""
     if axes is Axes.UNITY:
-        return tuple(position_unity_from_ros(pose.position).tolist()), tuple(
-            quat_unity_from_ros(pose.orientation).tolist()
-        )
+        (x, y, z), (qx, qy, qz, qw) = map(float, pose.position), map(float, pose.orientation)
+        return (-y, z, x), (qy, -qz, -qx, qw)
     return tuple(pose.position), tuple(pose.orientation)
 
 

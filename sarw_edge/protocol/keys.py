@@ -122,6 +122,12 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "sim.robot": ("sim/robot/{robot_id}/truth", ("robot_pose",)),
 }
 
+#: the streams of shared manipulation, sent at once, never held back to be
+#: batched (zenoh's ``express``, see :class:`~sarw_edge.bus.zenoh_bus.ZenohSettings`):
+#: a hologram's moves and states and its ownership events. The rest (poses at
+#: sensor rates, clouds, pass-through ROS traffic) is batched, which keeps throughput.
+EXPRESS_STREAMS = frozenset({"hologram.move", "holograms.move", "hologram.state", "holograms.state", "coord.ownership"})
+
 
 @dataclass(frozen=True)
 class ParsedKey:
@@ -235,6 +241,14 @@ def parse(keyexpr: str) -> ParsedKey:
                 _PARSED[text] = parsed
                 return parsed
     raise KeyExprError(f"key {text!r}: not a sarw stream", field="key")
+
+
+def is_express(key_: str) -> bool:
+    """Whether frames on ``key_`` go out at once (:data:`EXPRESS_STREAMS`)."""
+    try:
+        return parse(key_).stream in EXPRESS_STREAMS
+    except KeyExprError:
+        return False
 
 
 # --------------------------------------------------------------------------- key expression algebra

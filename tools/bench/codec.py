@@ -13,8 +13,8 @@
   round trip (the responder process decodes, validates, re-encodes and
   publishes back), the handlers run as a node process runs them (inline on
   zenoh's thread when the node is idle). Baseline: raw zenoh sessions (the
-  bus's own sessions, the same direct callbacks, express publishers as the
-  bus's) bouncing the same bytes, nothing decoded. ``queued_p99_us``: the same through sessions whose every
+  bus's own sessions, the same direct callbacks) bouncing the same bytes,
+  nothing decoded. ``queued_p99_us``: the same through sessions whose every
   sample waits for the node's thread (the old receive path).
 
 Times are the best of several repeats (``timeit`` style) for the codec
@@ -173,7 +173,7 @@ def responder(port: int) -> None:
         inline.subscribe(PING, lambda key, frame: inline.publish(PONG, frame), RobotPose)
         inline.inbox.inline = True
         queued.subscribe(PING_Q, lambda key, frame: queued.publish(PONG_Q, frame), RobotPose)
-        raw_pub = inline.session.declare_publisher(RAW_PONG, express=True)
+        raw_pub = inline.session.declare_publisher(RAW_PONG)
         raw_sub = inline.session.declare_subscriber(RAW_PING, _direct(lambda s: raw_pub.put(s.payload)))
         stop = threading.Event()
 
@@ -226,7 +226,7 @@ def bench_bus(quick: bool) -> None:
         queued.subscribe(PONG_Q, lambda key, frame: got_q.append(frame.header.seq), RobotPose)
         raw_got = threading.Event()
         raw_sub = bus.session.declare_subscriber(RAW_PONG, _direct(lambda s: raw_got.set()))
-        raw_pub = bus.session.declare_publisher(RAW_PING, express=True)
+        raw_pub = bus.session.declare_publisher(RAW_PING)
 
         frames = [robot_pose(seq=i + 1) for i in range(4000)]
         payloads = [encode(f) for f in frames]
