@@ -6,6 +6,7 @@ Zenoh bus and calls it in each node process.
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
@@ -14,7 +15,9 @@ from typing import Any
 from sarw_edge.node.base import Node
 
 
-def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inline: bool = True) -> None:
+def run_node(
+    node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inline: bool = True, freeze_gc: bool = False
+) -> None:
     """Open ``node``, then serve its inbox and ticks until ``stop`` is set;
     always close it. Ticks keep their phase: a slow tick is not followed by a
     burst of catch-up ticks. Ticks, health and the inbox run under the node's
@@ -22,11 +25,21 @@ def run_node(node: Node[Any], stop: threading.Event, max_wait: float = 0.05, inl
     ends the loop. With ``inline``, a sample that finds the node idle is
     handled on the transport's thread at once (see
     :class:`~sarw_edge.bus.base.Inbox`); ticks, health frames, ``open`` and
-    ``close`` hold the inbox's run lock, so no handler runs beside them."""
+    ``close`` hold the inbox's run lock, so no handler runs beside them.
+
+    With ``freeze_gc`` (a process of its own: a node process), once the node
+    is open what it built to start (modules, models, tables) is frozen out
+    of the garbage collector's view (``gc.freeze``), so a full
+    collection scans only what the node made since: in a gateway under the
+    benchmark's load one took 41 ms before (every handler waiting on it),
+    and young-generation collections come every few milliseconds."""
     clock = node.clock
     inbox = node.bus.inbox
     with inbox.hold():
         node.open()
+        if freeze_gc:
+            gc.collect()
+            gc.freeze()
     inbox.inline = inline
     try:
         now = clock.now()

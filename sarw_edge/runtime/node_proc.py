@@ -140,7 +140,7 @@ def run_node_process(args: NodeSpecArgs, settings: Any) -> int:
         watcher = threading.Thread(target=_watch, args=(node, stop), daemon=True)
         watcher.start()
         log.info("%s %s/%s incarnation %s running", args.kind, args.device_id, args.node_id, node.ctx.incarnation)
-        run_node(node, stop, inline=os.environ.get(ENV_INLINE, "1") != "0")
+        run_node(node, stop, inline=os.environ.get(ENV_INLINE, "1") != "0", freeze_gc=True)
         code = EXIT_OK
         if getattr(node, "finished", False):
             log.info("%s/%s finished", args.device_id, args.node_id)

@@ -92,7 +92,7 @@ def _run_node(kind: str, node_id: str, ns: argparse.Namespace, params: dict[str,
                     stop.set()
 
         threading.Thread(target=watch, daemon=True).start()
-        run_node(node, stop)
+        run_node(node, stop, freeze_gc=True)
         return node
     finally:
         bus.close()

@@ -84,3 +84,23 @@ def test_parse_refuses_non_streams(key: str) -> None:
 )
 def test_matches_follows_zenoh(expr: str, key: str, ok: bool) -> None:
     assert keys.matches(expr, key) is ok
+
+
+def test_only_the_streams_of_shared_manipulation_are_express() -> None:
+    express = [
+        keys.key("ws", "hologram.move", hologram_id="h1", agent_id="alice"),
+        keys.key("ws", "holograms.move", agent_id="sim"),
+        keys.key("ws", "hologram.state", hologram_id="h1"),
+        keys.key("ws", "holograms.state"),
+        keys.key("ws", "coord.ownership", hologram_id="h1"),
+    ]
+    batched = [
+        keys.key("ws", "robot.pose", robot_id="r1"),
+        keys.key("ws", "robot.cloud", robot_id="r1"),
+        keys.key("ws", "human.head", human_id="alice"),
+        keys.key("ws", "ros", topic="chatter"),
+        "sarw/ws/not/a/stream",
+        "elsewhere/entirely",
+    ]
+    assert all(keys.is_express(k) for k in express)
+    assert not any(keys.is_express(k) for k in batched)

@@ -29,6 +29,13 @@ one JSON object per line:
   until a headset client of gateway A sees the new state. With
   ``--queued`` the baseline is this checkout with ``SARW_INLINE_HANDLERS=0``
   (every sample waits for its node's thread, the old receive path), in turn.
+  Its ``floor_p99_ms``: what the machine allows for that topology, measured
+  after ours in each round: raw zenoh sessions in the same processes and
+  hops (this process as router, headset apps and subscriber; three relay
+  processes for gateway A, the coordinator and gateway B, gateway A also
+  receiving the states; the two WebSocket hops made zenoh hops too), whose
+  callbacks only pass the bytes on, at the same 100 Hz. Without a baseline
+  tree it is the baseline.
 * ``gateway_saturation_msgs_per_s``: the offered rate of 8 + 8 clients (two
   sending processes of four, started together) doubles from 2,000 msgs/s
   until delivery falls behind (under 90% of what was sent); the saturation
@@ -523,6 +530,90 @@ async def headset_move(port_a: int, port_b: int, zport: int, seconds: float) -> 
         bus.close()
 
 
+# --------------------------------------------------------------------------- the floor of a move
+
+#: relay -> (what it hears, what it says): the move's path with no work done
+FLOOR_RELAYS = {
+    "gwa": ("floor/ws_a", "floor/move"),
+    "coord": ("floor/move", "floor/state"),
+    "gwb": ("floor/state", "floor/ws_b"),
+}
+
+
+def floor_relay(name: str, zport: int) -> None:
+    """One relay process of the floor: pass each sample on, bytes untouched
+    (gateway A also hears the states, as the real one does)."""
+    bus = open_bus(WS, client_settings(zport, NODE_MODE))
+    hears, says = FLOOR_RELAYS[name]
+    pub = bus.session.declare_publisher(says, express=True)
+    decls = [pub, bus.session.declare_subscriber(hears, _direct(lambda smp: pub.put(smp.payload.to_bytes())))]
+    if name == "gwa":
+        decls.append(bus.session.declare_subscriber("floor/state", _direct(lambda smp: smp.payload.to_bytes())))
+    print("ready", flush=True)
+    sys.stdin.read()
+    for d in decls:
+        d.undeclare()
+    bus.close()
+
+
+def move_floor(seconds: float) -> list[float]:
+    """ms per move until both ends have it, through raw zenoh relays (see the
+    module's docstring)."""
+    zport = free_port()
+    router = open_bus(WS, ZenohSettings(mode="router", listen=(f"tcp/127.0.0.1:{zport}",), multicast_scouting=False))
+    cmd = [sys.executable, __file__, "--role", "relay", "--port", str(zport), "--node-mode", NODE_MODE]
+    procs = [
+        subprocess.Popen([*cmd, "--relay", name], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        for name in FLOOR_RELAYS
+    ]
+    bus = open_bus(WS, client_settings(zport, NODE_MODE))
+    try:
+        for p in procs:
+            assert p.stdout is not None and p.stdout.readline().strip() == b"ready"
+        at_z: dict[bytes, float] = {}
+        at_b: dict[bytes, float] = {}
+
+        def heard(into: dict[bytes, float]) -> Any:
+            return _direct(lambda smp: into.setdefault(smp.payload.to_bytes(), time.perf_counter()))
+
+        decls = [
+            bus.session.declare_subscriber("floor/state", heard(at_z)),
+            bus.session.declare_subscriber("floor/ws_b", heard(at_b)),
+        ]
+        pub = bus.session.declare_publisher("floor/ws_a", express=True)
+        decls.append(pub)
+        sent: dict[bytes, float] = {}
+        deadline = time.perf_counter() + 20.0
+        k = 0
+        while not at_b and time.perf_counter() < deadline:  # until the routes exist
+            pub.put(b"warm-%d" % k)
+            k += 1
+            time.sleep(0.01)
+        time.sleep(0.2)
+        n = int(seconds * 100)
+        t0 = time.perf_counter()
+        for k in range(n):
+            data = b"%08d" % k + b"x" * 250  # the size of a HologramStates frame
+            sent[data] = time.perf_counter()
+            pub.put(data)
+            time.sleep(max(0.0, t0 + (k + 1) / 100 - time.perf_counter()))
+        time.sleep(0.5)
+        for d in decls:
+            d.undeclare()
+        return [(max(at_z[d], at_b[d]) - t) * 1e3 for d, t in sent.items() if d in at_z and d in at_b]
+    finally:
+        for p in procs:
+            if p.stdin is not None:
+                p.stdin.close()
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        bus.close()
+        router.close()
+
+
 # --------------------------------------------------------------------------- main
 
 
@@ -629,7 +720,10 @@ def main() -> None:
         help="a checkout of an earlier commit (a git worktree of main): its gateway runs the same, in this run",
     )
     ap.add_argument(
-        "--rounds", type=int, default=1, help="with --baseline-tree or --queued: ours and the baseline in turn, N times"
+        "--rounds",
+        type=int,
+        default=1,
+        help="ours and the baselines (the floor, a tree, the queued path) in turn, N times",
     )
     ap.add_argument("--skip-move", action="store_true", help="leave out e2e_move_p99_ms")
     ap.add_argument(
@@ -646,12 +740,18 @@ def main() -> None:
     ap.add_argument("--stamped", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--first", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--count", type=int, default=8, help=argparse.SUPPRESS)
-    ap.add_argument("--role", dest="role", choices=["main", "pub", "load"], default="main", help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--role", dest="role", choices=["main", "pub", "load", "relay"], default="main", help=argparse.SUPPRESS
+    )
+    ap.add_argument("--relay", choices=sorted(FLOOR_RELAYS), help=argparse.SUPPRESS)
     args = ap.parse_args()
     global NODE_MODE
     NODE_MODE = args.node_mode
     if args.role == "pub":
         asyncio.run(publishers(args.port, args.rate, args.seconds))
+        return
+    if args.role == "relay":
+        floor_relay(args.relay, args.port)
         return
     if args.role == "load":
         asyncio.run(load_publishers(args.port, args.rate, args.seconds, args.stamped, args.first, args.count))
@@ -668,10 +768,13 @@ def main() -> None:
     )
     ours: list[dict[str, Any]] = []
     base: list[dict[str, Any]] = []
+    floor: list[float] = []
     global NODE_ENV
-    for _ in range(args.rounds if args.baseline_tree is not None or args.queued else 1):
+    for _ in range(args.rounds):
         NODE_ENV = {}
         ours.append(run_tree(REPO, args))
+        if not args.skip_move:
+            floor += move_floor(args.seconds)
         if args.baseline_tree is not None:
             base.append(run_tree(args.baseline_tree.resolve(), args))
         elif args.queued:
@@ -699,7 +802,12 @@ def main() -> None:
         mv = np.concatenate([r["move"] for r in ours])
         z = np.concatenate([r["zenoh"] for r in ours])
         every = [x for r in ours for x in r["head"]["every"]]
-        move_extra: dict[str, Any] = {}
+        move_extra: dict[str, Any] = {
+            "baseline": _p(floor, 99),
+            "ratio": round((_p(floor, 99) or 0.0) / (_p(every, 99) or 1.0), 3),
+            "baseline_p50_ms": _p(floor, 50),
+            "baseline_source": "raw zenoh relays in the same processes and hops, passing bytes on (same run)",
+        }
         if base:
             b_every = [x for r in base for x in r["head"]["every"]]
             move_extra = {
@@ -723,6 +831,8 @@ def main() -> None:
             robot_p50_ms=round(float(np.median(mv)), 4),
             robot_zenoh_only_p50_ms=round(float(np.median(z)), 4) if len(z) else None,
             robot_zenoh_only_p99_ms=round(float(np.percentile(z, 99)), 4) if len(z) else None,
+            floor_p99_ms=_p(floor, 99),
+            floor_p50_ms=_p(floor, 50),
             load=round(os.getloadavg()[0], 2),
             **move_extra,
         )

@@ -115,7 +115,10 @@ def run_sweeps(
 
 #: the repository's benchmark scripts (a source checkout has them)
 BENCH_DIR = Path(__file__).resolve().parents[3] / "tools" / "bench"
-BENCHES: tuple[tuple[str, list[str]], ...] = (("codec.py", ["--only", "bus_latency_p99_us"]), ("gateway.py", []))
+BENCHES: tuple[tuple[str, list[str]], ...] = (
+    ("codec.py", ["--only", "bus_latency_p99_us"]),
+    ("gateway.py", ["--rounds", "2"]),
+)
 
 
 def run_benches(out: Path, progress: Progress | None = None) -> list[dict[str, Any]]:
@@ -416,8 +419,9 @@ def _bench_section(bench: Sequence[dict[str, Any]]) -> list[str]:
         out.append(
             f"* `e2e_move_p99_ms` (a headset app's move through its gateway and the coordinator to a headset app "
             f"on another gateway and a zenoh subscriber, the later of the two): {_fmt(e['value'])} ms "
-            f"(p50 {_fmt(e.get('p50_ms'))}; budget 2 ms); the old receive path beside it "
-            f"{_fmt(e.get('queued_p99_ms'))} ms (p50 {_fmt(e.get('queued_p50_ms'))}); a robot's move to a headset "
+            f"(p50 {_fmt(e.get('p50_ms'))}; budget 2 ms); the floor of that path on this machine, raw zenoh "
+            f"relays in the same processes and hops passing the bytes on, in the same run: "
+            f"{_fmt(e.get('floor_p99_ms'))} ms (p50 {_fmt(e.get('floor_p50_ms'))}); a robot's move to a headset "
             f"{_fmt(e.get('robot_p99_ms'))} ms; load {e.get('load_at_start')}."
         )
     g = by.get("gateway_saturation_msgs_per_s")
