@@ -770,16 +770,18 @@ def main() -> None:
     base: list[dict[str, Any]] = []
     floor: list[float] = []
     global NODE_ENV
-    for _ in range(args.rounds):
+    quiet = argparse.Namespace(**{**vars(args), "saturation": False})
+    for r in range(args.rounds):
         NODE_ENV = {}
-        ours.append(run_tree(REPO, args))
+        # saturation (ours only) in the last round: its load must not precede a latency figure
+        ours.append(run_tree(REPO, args if r == args.rounds - 1 else quiet))
         if not args.skip_move:
             floor += move_floor(args.seconds)
         if args.baseline_tree is not None:
-            base.append(run_tree(args.baseline_tree.resolve(), args))
+            base.append(run_tree(args.baseline_tree.resolve(), quiet))
         elif args.queued:
             NODE_ENV = {"SARW_INLINE_HANDLERS": "0"}
-            base.append(run_tree(REPO, argparse.Namespace(**{**vars(args), "saturation": False})))
+            base.append(run_tree(REPO, quiet))
     NODE_ENV = {}
     base_name = (
         str(args.baseline_tree) if args.baseline_tree is not None else "the old receive path (SARW_INLINE_HANDLERS=0)"
@@ -859,7 +861,7 @@ def main() -> None:
         **extra,
     )
     if args.saturation:
-        sat = dict(ours[0]["saturation"])
+        sat = dict(ours[-1]["saturation"])
         line("gateway_saturation_msgs_per_s", sat.pop("value"), "msgs/s", **sat)
 
 
