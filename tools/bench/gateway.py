@@ -462,9 +462,13 @@ def _zenoh_positions(bus: Any, hologram_id: str, into: dict[float, float]) -> An
     return bus.session.declare_subscriber(keys.key(WS, "holograms.state"), _direct(on_sample))
 
 
-async def headset_move(port_a: int, port_b: int, zport: int, seconds: float) -> dict[str, list[float]]:
+async def headset_move(
+    port_a: int, port_b: int, zport: int, seconds: float, stamps: dict[str, dict[float, float]] | None = None
+) -> dict[str, list[float]]:
     """A headset app on gateway A moves h2 at 100 Hz; a headset app on
-    gateway B and a zenoh subscriber watch. -> ms per move: to each, to both."""
+    gateway B and a zenoh subscriber watch. -> ms per move: to each, to both.
+    ``stamps`` gets the raw ``time.perf_counter`` of each move by its x:
+    ``sent``, ``headset`` (at B's app), ``zenoh`` (at the subscriber)."""
     bus = open_bus(WS, client_settings(zport, NODE_MODE))
     try:
         at_z: dict[float, float] = {}
@@ -525,6 +529,8 @@ async def headset_move(port_a: int, port_b: int, zport: int, seconds: float) -> 
             if tb is not None and tz is not None:
                 out["every"].append((max(tb, tz) - sent[x]) * 1e3)
         out["missed"] = [float(len(xs) - len(out["every"]))]
+        if stamps is not None:
+            stamps.update(sent=sent, headset=at_b, zenoh=at_z)
         return out
     finally:
         bus.close()
