@@ -190,8 +190,12 @@ def _unit_quat(q: tuple[float, float, float, float], field: str) -> tuple[float,
     :func:`check_quat`'s error."""
     x, y, z, w = q
     n = math.sqrt(x * x + y * y + z * z + w * w)
-    if not (1e-9 <= n < math.inf):  # False for nan too
-        check_quat(q, field)  # raises, naming what is wrong
+    if not (1e-9 <= n < math.inf):  # False for nan too, and for a norm whose square overflows
+        m = max(abs(x), abs(y), abs(z), abs(w))
+        if not (0.0 < m < math.inf) or n < 1e-9:
+            check_quat(q, field)  # raises, naming what is wrong
+        x, y, z, w = x / m, y / m, z / m, w / m  # huge but finite: scaled first
+        n = math.sqrt(x * x + y * y + z * z + w * w)
     return x / n, y / n, z / n, w / n
 
 

@@ -220,3 +220,9 @@ def test_pose_msgs_with_a_bad_orientation_are_refused_naming_it(bad: tuple[float
             g.compose_pose_msgs(a, b)
     with pytest.raises(GeometryError, match=r"pose\.orientation"):
         g.invert_pose_msg(broken)
+
+
+def test_pose_msgs_with_a_huge_but_finite_orientation_normalise_it() -> None:
+    huge = Pose(position=(1.0, 0.0, 0.0), orientation=(0.0, 0.0, 1e200, 1e200))
+    got = g.compose_pose_msgs(Pose(), huge)
+    np.testing.assert_allclose(got.orientation, (0.0, 0.0, 2**-0.5, 2**-0.5), atol=1e-12)
