@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import threading
-import time
 from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -128,9 +127,8 @@ class Inbox:
         #: (a burst) is the node thread's, so a transport thread is never held
         #: long (zenoh's receiving thread, a gateway's WebSocket loop)
         self.inline_limit = 16
-        #: thunks run on a delivering thread (``inline``), and the longest one (s)
+        #: thunks run on a delivering thread (``inline``)
         self.inline_runs = 0
-        self.inline_max_s = 0.0
 
     def post(self, fn: Thunk, *args: Any) -> None:
         """Queue ``fn(*args)`` for the node's thread."""
@@ -154,14 +152,12 @@ class Inbox:
                 waiting = bool(self._q)
                 if waiting:  # what came first goes first
                     self._q.append((fn, args))
-            t0 = time.perf_counter()
             n = 0
             if not waiting:
                 self.guard(fn, args)
                 n = 1
             n += self._run_queued(self.inline_limit)
             self.inline_runs += n
-            self.inline_max_s = max(self.inline_max_s, time.perf_counter() - t0)
         except BaseException as err:  # handed to the node's thread, raised there
             with self._cond:
                 self._running = False
