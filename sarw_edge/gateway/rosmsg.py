@@ -30,6 +30,8 @@ from sarw_edge.gateway.ops import canonical_type, shown
 from sarw_edge.geometry import (
     mesh_ros_from_unity,
     mesh_unity_from_ros,
+    pose_ros_from_unity,
+    pose_unity_from_ros,
 )
 from sarw_edge.protocol.frames import HologramState, Pose
 
@@ -183,19 +185,16 @@ def _quat(d: dict[str, Any], where: str) -> tuple[float, float, float, float]:
 
 
 def pose_in(position: tuple[float, float, float], quat: tuple[float, float, float, float], axes: Axes) -> Pose:
-    """A pose as the message holds it -> ROS axes (the same permutations as
-    :mod:`sarw_edge.geometry.unity`, on plain floats: this runs per message)."""
+    """A pose as the message holds it -> ROS axes."""
     if axes is Axes.UNITY:
-        (ux, uy, uz), (qx, qy, qz, qw) = map(float, position), map(float, quat)
-        return Pose((uz, -ux, uy), (-qz, qx, -qy, qw))
+        return Pose(*pose_ros_from_unity(position, quat))
     return Pose(position, quat)
 
 
 def pose_out(pose: Pose, axes: Axes) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """A pose in ROS axes -> as the message should hold it."""
     if axes is Axes.UNITY:
-        (x, y, z), (qx, qy, qz, qw) = map(float, pose.position), map(float, pose.orientation)
-        return (-y, z, x), (qy, -qz, -qx, qw)
+        return pose_unity_from_ros(pose.position, pose.orientation)
     return tuple(pose.position), tuple(pose.orientation)
 
 

@@ -3,7 +3,8 @@
 Unity is left-handed, y up, z forward; ROS is right-handed, x forward, z up.
 The axis change is a reflection (determinant -1), so a converted mesh also
 swaps its triangle winding to keep its outward normals outward. All functions
-broadcast over ``(..., 3)`` / ``(..., 4)``::
+broadcast over ``(..., 3)`` / ``(..., 4)``, except the ``pose_*`` pair, which
+takes one pose in plain floats (a gateway converts one per message)::
 
     position   Unity -> ROS: (z_u, -x_u, y_u)        ROS -> Unity: (-y_r, z_r, x_r)
     quaternion Unity -> ROS: (-z_u, x_u, -y_u, w_u)  ROS -> Unity: (y_r, -z_r, -x_r, w_r)
@@ -52,6 +53,22 @@ def quat_unity_from_ros(q_r: ArrayLike) -> Array:
     """ROS (x, y, z, w) -> Unity (x, y, z, w)."""
     a = _vec(q_r, 4, "quaternion")
     return np.stack([a[..., 1], -a[..., 2], -a[..., 0], a[..., 3]], axis=-1)
+
+
+Vec3 = tuple[float, float, float]
+Quat4 = tuple[float, float, float, float]
+
+
+def pose_ros_from_unity(p_u: tuple[float, ...], q_u: tuple[float, ...]) -> tuple[Vec3, Quat4]:
+    """One pose's position and quaternion, Unity -> ROS, in plain floats."""
+    (x, y, z), (qx, qy, qz, qw) = map(float, p_u), map(float, q_u)
+    return (z, -x, y), (-qz, qx, -qy, qw)
+
+
+def pose_unity_from_ros(p_r: tuple[float, ...], q_r: tuple[float, ...]) -> tuple[Vec3, Quat4]:
+    """One pose's position and quaternion, ROS -> Unity, in plain floats."""
+    (x, y, z), (qx, qy, qz, qw) = map(float, p_r), map(float, q_r)
+    return (-y, z, x), (qy, -qz, -qx, qw)
 
 
 def scale_ros_from_unity(s_u: ArrayLike) -> Array:

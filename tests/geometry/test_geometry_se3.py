@@ -226,3 +226,14 @@ def test_pose_msgs_with_a_huge_but_finite_orientation_normalise_it() -> None:
     huge = Pose(position=(1.0, 0.0, 0.0), orientation=(0.0, 0.0, 1e200, 1e200))
     got = g.compose_pose_msgs(Pose(), huge)
     np.testing.assert_allclose(got.orientation, (0.0, 0.0, 2**-0.5, 2**-0.5), atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(vec_st, quat_st)
+def test_one_pose_in_floats_converts_as_the_array_forms_do(p: tuple[float, ...], q: tuple[float, ...]) -> None:
+    rp, rq = g.pose_ros_from_unity(p, q)
+    np.testing.assert_array_equal(rp, g.position_ros_from_unity(p))
+    np.testing.assert_array_equal(rq, g.quat_ros_from_unity(q))
+    up, uq = g.pose_unity_from_ros(p, q)
+    np.testing.assert_array_equal(up, g.position_unity_from_ros(p))
+    np.testing.assert_array_equal(uq, g.quat_unity_from_ros(q))
