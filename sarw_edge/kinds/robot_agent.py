@@ -273,34 +273,42 @@ class RobotAgent(Node[RobotAgentParams]):
     # ------------------------------------------------------------------ claims
 
     def on_claim(self, view: ClaimView) -> None:
+        """A hologram's claim status changed. Only news of the hologram carried
+        (or being claimed, or put down) moves the carry on: a late answer about
+        another one (a claim that timed out while the coordinator was cut off,
+        a lease that ended on a hologram offered before) is noted and nothing
+        more, so the hologram in hand is never dropped for it."""
         now = self.clock.now()
         hid = view.hologram_id
-        if (
-            view.status is ClaimStatus.GRANTED
-            and self.carry.state is CarryState.CLAIMING
-            and hid == self.carry.hologram_id
-        ):
+        ours = bool(self.carry.hologram_id) and hid == self.carry.hologram_id
+        if view.status is ClaimStatus.REFUSED:
+            self.refused[hid] = now
+            self.count("claims_refused")
+        if not ours:
+            if view.status is ClaimStatus.REFUSED and self.carry.state is CarryState.IDLE and hid == self.target:
+                self._idle()
+            return
+        if view.status is ClaimStatus.GRANTED and self.carry.state is CarryState.CLAIMING:
             self.carry.granted()
             self.decisions.append((now, "carry", hid))
             self._deliver(now)
         elif view.status is ClaimStatus.REFUSED:
-            if self.carry.state is CarryState.CLAIMING and hid == self.carry.hologram_id:
+            if self.carry.state is CarryState.CLAIMING:
                 self.carry.refused()
-            self.refused[hid] = now
-            self.count("claims_refused")
-            self._idle()
+                self._idle()
         elif view.status is ClaimStatus.RELEASED and self.carry.state is CarryState.RELEASING:
             self.carry.released()
             self.decisions.append((now, "released", hid))
             self.count("delivered")
             self._idle()
-        elif view.status is ClaimStatus.TRANSFERRED and hid == self.carry.hologram_id:
+        elif view.status is ClaimStatus.TRANSFERRED:
             self.carry.lost()  # the human has it now
             self.decisions.append((now, "handed_over", hid))
             self.count("handed_over")
             self._idle()
         elif view.status is ClaimStatus.LOST:
             self.carry.lost()
+            self.decisions.append((now, "lost", hid))
             self._idle()
 
     def _idle(self) -> None:

@@ -37,6 +37,11 @@ PLACES = {
 }
 ENDPOINT = "tcp/127.0.0.1:7447"  # every device's loopback endpoint, in its own namespace
 COORD_TLS = "tls/192.0.2.1:7447"
+#: what the game watcher, started before the robot's and the gateway's devices, records
+GAME_KEYS = ("sarw/lab/game/events", "sarw/lab/coord/ownership/*")
+#: the referee's wait once the holograms are in place: every device's nodes are
+#: running by then, even on a loaded machine, so the robot plays from the start
+START_DELAY_S = 12.0
 
 
 def game_nodes(tmp: Path) -> dict[str, list[dict[str, Any]]]:
@@ -50,6 +55,8 @@ def game_nodes(tmp: Path) -> dict[str, list[dict[str, Any]]]:
             n["params"]["db"] = str(tmp / "coordinator.sqlite")
         if n["kind"] == "vpt-worker":
             n["replicas"] = 1
+        if n["kind"] == "game-referee":
+            n["params"]["start_delay_s"] = START_DELAY_S
         host = next(h for h, kinds in PLACES.items() if n["kind"] in kinds)
         out[host].append(n)
     out["gw"].append(
@@ -116,6 +123,8 @@ class Lab:
     certs: Path
     devices: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
     procs: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    #: on the coordinator's host from before the game can start: its events and ownership
+    game: Watch | None = None
 
     def spawn(self, host: str, argv: Sequence[str], name: str) -> subprocess.Popen[bytes]:
         proc = spawn(self.hosts.cmd(host, argv), name)
@@ -138,6 +147,10 @@ class Lab:
 
     def log(self, host: str) -> str:
         return process_log(self.devices[host])
+
+    def logs(self, tail: int = 4000) -> str:
+        """The end of every device's log, each under its host's name: what a failed assertion shows."""
+        return "".join(f"\n== {host}\n{self.log(host)[-tail:]}" for host in self.devices)
 
     def stop(self, proc: subprocess.Popen[bytes]) -> None:
         stop_process(proc)
@@ -165,9 +178,10 @@ def lab(tmp: Path) -> Iterator[Lab]:
             for host in ("coord", "robot", "gw"):
                 proc = spawn(hosts.cmd(host, sarw("up", str(files[host]), "--grace", "2")), f"up-{host}")
                 the_lab.devices[host] = proc
-            for host, proc in the_lab.devices.items():
                 up = wait(lambda proc=proc: "up: zenoh" in process_log(proc) or proc.poll() is not None, 60)  # type: ignore[misc]
                 assert up and proc.poll() is None, f"{host}: {process_log(proc)[-3000:]}"
+                if host == "coord":  # before the referee's start delay is over: no event missed
+                    the_lab.game = the_lab.watch("coord", GAME_KEYS)
             yield the_lab
         finally:
             for proc in [*the_lab.procs, *the_lab.devices.values()]:

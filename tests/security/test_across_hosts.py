@@ -22,7 +22,7 @@ import yaml
 
 from sarw_edge.workspace.files import load_scenario
 from tests.security.forge import HUGE
-from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, SCENARIO, Lab, lab, sarw, wait
+from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
 from tests.support import netns
 from tests.support.procs import process_log
 
@@ -50,12 +50,13 @@ def test_the_secure_profile_plays_a_game_through_a_partition(the_lab: Lab) -> No
     hologram, the robot claims again once the link is back, and the game
     completes with every hologram collected."""
     lb = the_lab
-    w = lb.watch("coord", ["sarw/lab/game/events", "sarw/lab/coord/ownership/*"])
+    w = lb.game
+    assert w is not None
 
     def events(kind: str) -> list[dict[str, Any]]:
         return [o["frame"] for o in w.frames(lambda o: o["key"].endswith("/game/events")) if o["frame"]["kind"] == kind]
 
-    assert wait(lambda: bool(events("start")), 90), lb.log("coord")[-3000:] + lb.log("robot")[-3000:]
+    assert wait(lambda: bool(events("start")), 90 + START_DELAY_S), lb.logs()
 
     def robot_holds() -> bool:
         last: dict[str, dict[str, Any]] = {}
@@ -63,7 +64,7 @@ def test_the_secure_profile_plays_a_game_through_a_partition(the_lab: Lab) -> No
             last[f["hologram_id"]] = f
         return any(f["header"]["schema"] == "ownership_grant" and f["agent_id"] == "r1" for f in last.values())
 
-    assert wait(robot_holds, 90), lb.log("robot")[-3000:]
+    assert wait(robot_holds, 90), lb.logs()
     cut = time.time()
     lb.hosts.partition("robot")
     try:
@@ -87,8 +88,10 @@ def test_the_secure_profile_plays_a_game_through_a_partition(the_lab: Lab) -> No
             for o in w.frames(lambda o: "/coord/ownership/" in o["key"])
         )
 
-    assert wait(reclaimed, 60), lb.log("robot")[-4000:]
-    assert wait(lambda: bool(events("end")), 180), lb.log("coord")[-3000:]
+    assert wait(reclaimed, 60), lb.logs()
+    assert wait(lambda: bool(events("end")), 180), (
+        lb.logs() + "\n== ownership seen\n" + "\n".join(json.dumps(f) for f in ownership(w)[-20:])
+    )
     (end,) = events("end")
     assert end["detail"] == "complete", end
     # nothing lost: every hologram of the scenario collected, each once

@@ -10,6 +10,7 @@ from typing import Any
 from sarw_edge.apps.study.layout import game_nodes
 from sarw_edge.kinds import node_class
 from sarw_edge.kinds.robot_agent import Phase
+from sarw_edge.manipulation import CarryState, ClaimStatus, ClaimView
 from sarw_edge.node.lockstep import Lockstep
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import GameState
@@ -46,5 +47,34 @@ def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() ->
         assert referee.result.reason == "complete"
         played_on = again.counters.get("delivered", 0.0) + again.counters.get("handed_over", 0.0)
         assert played_on >= 1.0  # it played on
+    finally:
+        ls.close()
+
+
+def test_late_claim_news_of_another_hologram_leaves_the_carried_one_in_hand() -> None:
+    """While the robot carries X, news about another hologram Y arrives late,
+    as it does after its host was cut off (a claim of Y that timed out, a lease
+    on Y that ended): the robot notes it and carries X on, and the game
+    completes. (Before, a refusal of Y set the robot idle with X still in
+    hand; it then failed to start a new carry on every tick and held X to the
+    end of the game.)"""
+    sc = load_scenario("compact-1h1r")
+    ls = Lockstep(workspace="late", seed=3, health=False)
+    try:
+        specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
+        nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+        agent = nodes["agent-r1"]
+        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
+        carried, phase = agent.carry.hologram_id, agent.phase
+        other = next(h.id for h in sc.holograms if h.id != carried)
+        agent.on_claim(ClaimView(other, ClaimStatus.REFUSED, "h1", "timeout"))
+        agent.on_claim(ClaimView(other, ClaimStatus.LOST, "", "lease ended"))
+        assert (agent.carry.hologram_id, agent.carry.state, agent.phase) == (carried, CarryState.CARRYING, phase)
+        assert agent.refused.get(other) is not None  # noted: not claimed again before the back-off
+        referee = nodes["referee"]
+        ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
+        assert referee.result.reason == "complete"
+        assert agent.rejections.total == 0 and agent.errors.total == 0
+        assert any(k in ("released", "handed_over") and h == carried for _, k, h in agent.decisions)
     finally:
         ls.close()
