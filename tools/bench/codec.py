@@ -16,6 +16,9 @@
   bus's own sessions, the same direct callbacks) bouncing the same bytes,
   nothing decoded. ``queued_p99_us``: the same through sessions whose every
   sample waits for the node's thread (the old receive path).
+  ``msgpack_p99_us``: raw zenoh with the least a user of it must do to read
+  a field, ``msgpack.unpackb`` on receipt and ``packb`` to answer, nothing
+  checked and no typed frame: how much of the gap to raw is decoding at all.
 
 Times are the best of several repeats (``timeit`` style) for the codec
 figures and percentiles over all round trips for the bus; the ways are
@@ -54,6 +57,8 @@ PING_Q = keys.key("pingq", "robot.pose", robot_id="bot1")
 PONG_Q = keys.key("pongq", "robot.pose", robot_id="bot1")
 RAW_PING = "bench/raw/ping"
 RAW_PONG = "bench/raw/pong"
+MP_PING = "bench/msgpack/ping"
+MP_PONG = "bench/msgpack/pong"
 
 
 def emit(name: str, value: float, unit: str, baseline: float | None = None, **extra: Any) -> None:
@@ -175,6 +180,10 @@ def responder(port: int) -> None:
         queued.subscribe(PING_Q, lambda key, frame: queued.publish(PONG_Q, frame), RobotPose)
         raw_pub = inline.session.declare_publisher(RAW_PONG)
         raw_sub = inline.session.declare_subscriber(RAW_PING, _direct(lambda s: raw_pub.put(s.payload)))
+        mp_pub = inline.session.declare_publisher(MP_PONG)
+        mp_sub = inline.session.declare_subscriber(
+            MP_PING, _direct(lambda s: mp_pub.put(msgpack.packb(msgpack.unpackb(s.payload.to_bytes()))))
+        )
         stop = threading.Event()
 
         def node_thread(bus: Any) -> None:  # each bus's own, as each node process has
@@ -191,6 +200,8 @@ def responder(port: int) -> None:
             t.join(5)
         raw_sub.undeclare()
         raw_pub.undeclare()
+        mp_sub.undeclare()
+        mp_pub.undeclare()
     finally:
         queued.close()
         inline.close()
@@ -227,9 +238,15 @@ def bench_bus(quick: bool) -> None:
         raw_got = threading.Event()
         raw_sub = bus.session.declare_subscriber(RAW_PONG, _direct(lambda s: raw_got.set()))
         raw_pub = bus.session.declare_publisher(RAW_PING)
+        mp_got = threading.Event()
+        mp_sub = bus.session.declare_subscriber(
+            MP_PONG, _direct(lambda s: (msgpack.unpackb(s.payload.to_bytes()), mp_got.set()))
+        )
+        mp_pub = bus.session.declare_publisher(MP_PING)
 
         frames = [robot_pose(seq=i + 1) for i in range(4000)]
         payloads = [encode(f) for f in frames]
+        plains = [msgpack.unpackb(p) for p in payloads]
 
         def ours(i: int) -> int:
             t0 = time.perf_counter_ns()
@@ -260,36 +277,49 @@ def bench_bus(quick: bool) -> None:
             raw_got.clear()
             return dt // 2
 
+        def raw_msgpack(i: int) -> int:
+            t0 = time.perf_counter_ns()
+            mp_pub.put(msgpack.packb(plains[i]))
+            if not mp_got.wait(5.0):
+                raise RuntimeError("no pong through raw zenoh with msgpack")
+            dt = time.perf_counter_ns() - t0
+            mp_got.clear()
+            return dt // 2
+
         # routes take a moment to exist: ping until all three answer
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
             bus.publish(PING, frames[0])
             queued.publish(PING_Q, frames[0])
             raw_pub.put(payloads[0])
+            mp_pub.put(payloads[0])
             queued.inbox.drain(timeout=0.1)
-            if got.is_set() and got_q and raw_got.is_set():
+            if got.is_set() and got_q and raw_got.is_set() and mp_got.is_set():
                 break
         time.sleep(0.2)
         queued.inbox.drain(timeout=0.05)
         got.clear()
         got_q.clear()
         raw_got.clear()
+        mp_got.clear()
         n = 1000 if quick else 4000
+        ways = {"ours": ours, "queued": ours_queued, "raw": raw, "msgpack": raw_msgpack}
         for i in range(200):  # warm-up
-            ours(i)
-            ours_queued(i)
-            raw(i)
-        ways = {"ours": ours, "queued": ours_queued, "raw": raw}
+            for way in ways.values():
+                way(i)
         took: dict[str, list[int]] = {w: [] for w in ways}
         rng = np.random.default_rng(0)
         for i in range(n):  # interleaved round by round, in a shuffled order: a
-            # burst of someone else's work on the machine hits all three alike
+            # burst of someone else's work on the machine hits all four alike
             for w in rng.permutation(list(ways)):
                 took[str(w)].append(ways[str(w)](i))
         ours_ns, queued_ns, raw_ns = took["ours"], took["queued"], took["raw"]
         raw_sub.undeclare()
         raw_pub.undeclare()
+        mp_sub.undeclare()
+        mp_pub.undeclare()
         p99, p50 = _percentiles(ours_ns)
+        mp99, mp50 = _percentiles(took["msgpack"])
         q99, q50 = _percentiles(queued_ns)
         raw_p99, raw_p50 = _percentiles(raw_ns)
         emit(
@@ -301,6 +331,8 @@ def bench_bus(quick: bool) -> None:
             baseline_median_us=round(raw_p50, 1),
             queued_p99_us=round(q99, 1),
             queued_median_us=round(q50, 1),
+            msgpack_p99_us=round(mp99, 1),
+            msgpack_median_us=round(mp50, 1),
             samples=len(ours_ns),
             bytes=len(payloads[0]),
             load=round(os.getloadavg()[0], 2),

@@ -150,7 +150,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ConfigError(f"--from: no results in {ns.src / 'results.jsonl'}", field="from")
             if ns.command == "doc":
                 bench = load_results(ns.src / "bench.jsonl")
-                write_doc(results, ns.doc, f"sarw-edge sim scale sweep --out {ns.src} --doc {ns.doc}", bench)
+                # the command that wrote it: a redraw from saved results, not a sweep
+                write_doc(results, ns.doc, f"sarw-edge sim scale doc --from {ns.src} --doc {ns.doc}", bench)
                 print(f"wrote {ns.doc}")
             else:
                 for line in bench_lines(results):

@@ -410,7 +410,10 @@ def _bench_section(bench: Sequence[dict[str, Any]]) -> list[str]:
             f"* `bus_latency_p99_us` (one way, two processes, a RobotPose frame decoded and validated each way): "
             f"{_fmt(b['value'])} us (p50 {_fmt(b.get('median_us'))}), raw zenoh-python in the same run "
             f"{_fmt(b.get('baseline'))} us (p50 {_fmt(b.get('baseline_median_us'))}): "
-            f"{_fmt(b['value'] / b['baseline'] if b.get('baseline') else None)}x raw (goal 1.3x); the old receive path "
+            f"{_fmt(b['value'] / b['baseline'] if b.get('baseline') else None)}x raw (goal 1.3x); raw zenoh-python "
+            f"with only msgpack's unpack on receipt and pack to answer (the least decoding a user of it does, "
+            f"nothing checked) {_fmt(b.get('msgpack_p99_us'))} us (p50 {_fmt(b.get('msgpack_median_us'))}); "
+            f"the old receive path "
             f"(every sample waiting for the node's thread) {_fmt(b.get('queued_p99_us'))} us "
             f"(p50 {_fmt(b.get('queued_median_us'))}); load {b.get('load_at_start')}."
         )
