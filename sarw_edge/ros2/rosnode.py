@@ -60,15 +60,19 @@ class RosSide:
         self._lock = threading.Lock()
         self._waiting: dict[str, tuple[Any, float]] = {}
         self._handlers: dict[str, Handler] = {}
+        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name="rclpy", daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
         try:
-            while self.context.ok():
+            while not self._stop.is_set() and self.context.ok():
                 self.executor.spin_once(timeout_sec=0.1)
         except (ExternalShutdownException, rclpy.executors.ShutdownException):
             pass
+        except Exception:
+            if not self._stop.is_set():  # closing while a spin was under way: rcl says the context went
+                raise
 
     def subscribe(self, msg_type: Any, topic: str, qos: QoSProfile, handler: Handler) -> None:
         self._handlers[topic] = handler
@@ -94,9 +98,12 @@ class RosSide:
         return self.node.create_publisher(msg_type, topic, qos)
 
     def close(self) -> None:
+        """Stop the spin thread first (it leaves within one ``spin_once``), then
+        the node and its context: the thread never spins a context shut down."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
         try:
             self.node.destroy_node()
         finally:
             if self.context.ok():
                 rclpy.shutdown(context=self.context)
-            self._thread.join(timeout=2.0)
