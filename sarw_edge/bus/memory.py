@@ -3,13 +3,16 @@
 Frames are encoded and decoded on the way, as over Zenoh, so a node under the
 lockstep driver meets the same validation as in a process. Delivery is
 deterministic: FIFO per endpoint, endpoints in the order they joined.
+
+A network can be cut in two (:meth:`MemoryNetwork.partition`, as a host
+whose link is lost) and made whole again (:meth:`MemoryNetwork.heal`).
 """
 
 from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from sarw_edge.bus.base import (
@@ -71,6 +74,42 @@ class MemoryNetwork:
     #: (matching every declaration on every publish made a big lockstep run
     #: spend most of its time in key matching)
     _routes: dict[str, list[_Decl]] = field(default_factory=dict)
+    #: the endpoints cut off from the rest (ids of their buses); empty: one network
+    _island: set[int] = field(default_factory=set)
+
+    def reaches(self, a: MemoryBus, b: MemoryBus) -> bool:
+        """Whether what ``a`` sends can arrive at ``b`` now (both on the same side of a partition)."""
+        return not self._island or ((id(a) in self._island) == (id(b) in self._island))
+
+    def partition(self, names: Iterable[str]) -> None:
+        """Cut the endpoints named (node ids under the lockstep driver) off from
+        the rest, both ways, until :meth:`heal`: nothing published, asked or
+        answered crosses, and each side sees the other's liveliness tokens go,
+        as a zenoh session does when its link is lost. What already sits in an
+        inbox still arrives (it was on the wire)."""
+        wanted = set(names)
+        if self._island:
+            raise BusError("the network is partitioned already: heal it first")
+        island = {id(e) for e in self.endpoints if e.name in wanted}
+        missing = wanted - {e.name for e in self.endpoints}
+        if missing or not island:
+            raise BusError(f"partition: no endpoint named {sorted(missing) or sorted(wanted)}")
+        self._island = island
+        self._tell_across(alive=False)
+
+    def heal(self) -> None:
+        """Make the network whole again: each side sees the other's tokens come back."""
+        if self._island:
+            self._tell_across(alive=True)
+            self._island = set()
+
+    def _tell_across(self, alive: bool) -> None:
+        """Tell every liveliness watcher of the tokens on the other side of the cut."""
+        tokens = self._of("token")
+        for w in self._of("watch"):
+            for t in tokens:
+                if not self.reaches(w.owner, t.owner) and keys.intersects(w.keyexpr, t.keyexpr):
+                    w.owner.inbox.post(w.fn, t.keyexpr, alive)  # type: ignore[arg-type]
 
     def schedule(self, at: float, fn: Callable[[], None]) -> int:
         """Run ``fn`` when the driver reaches ``at``; returns an id for :meth:`cancel`."""
@@ -113,7 +152,7 @@ class MemoryNetwork:
         self._routes.clear()
         if d.kind == "token":
             for w in self._of("watch"):
-                if keys.intersects(w.keyexpr, d.keyexpr):
+                if self.reaches(d.owner, w.owner) and keys.intersects(w.keyexpr, d.keyexpr):
                     w.owner.inbox.post(w.fn, d.keyexpr, True)  # type: ignore[arg-type]
         return d
 
@@ -122,8 +161,8 @@ class MemoryNetwork:
             self.decls.remove(d)
         self._routes.clear()
         if d.kind == "token":
-            for w in self._of("watch"):
-                if keys.intersects(w.keyexpr, d.keyexpr):
+            for w in self._of("watch"):  # those across a cut saw it go already
+                if self.reaches(d.owner, w.owner) and keys.intersects(w.keyexpr, d.keyexpr):
                     w.owner.inbox.post(w.fn, d.keyexpr, False)  # type: ignore[arg-type]
 
     def _of(self, *kinds: str) -> list[_Decl]:
@@ -174,6 +213,8 @@ class MemoryBus(Bus):
         net.published += 1
         net.published_bytes += len(data)
         subs = net.subscribers(key)
+        if net._island:
+            subs = [d for d in subs if net.reaches(self, d.owner)]
         net.deliveries += len(subs)
         for d in subs:
             if d.kind == "raw":
@@ -222,7 +263,8 @@ class MemoryBus(Bus):
         return self.network._add(_Decl(self, keyexpr, "queryable", handler))
 
     def _targets(self, keyexpr: str) -> list[_Decl]:
-        return [d for d in self.network._of("queryable") if keys.intersects(d.keyexpr, keyexpr)]
+        net = self.network
+        return [d for d in net._of("queryable") if net.reaches(self, d.owner) and keys.intersects(d.keyexpr, keyexpr)]
 
     def _ask(self, d: _Decl, keyexpr: str, data: bytes | None, done: Callable[[Replies], None]) -> None:
         """Run one queryable's handler (on its owner's thread of control) and
@@ -276,6 +318,8 @@ class MemoryBus(Bus):
         def complete(i: int, replies: Replies) -> None:
             if results[i] is not None or replied[0]:
                 return
+            if not self.network.reaches(targets[i].owner, self):
+                return  # cut off since it was asked: its answer is lost (the timeout answers)
             results[i] = replies
             if all(r is not None for r in results):
                 if timer:
@@ -306,7 +350,7 @@ class MemoryBus(Bus):
         d = self.network._add(_Decl(self, keyexpr, "watch", handler))
         if history:
             for t in self.network._of("token"):
-                if keys.intersects(keyexpr, t.keyexpr):
+                if self.network.reaches(t.owner, self) and keys.intersects(keyexpr, t.keyexpr):
                     self.inbox.post(handler, t.keyexpr, True)
         return d
 

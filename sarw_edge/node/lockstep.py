@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -114,6 +114,16 @@ class Lockstep:
                 self.settle()
                 return
         raise KeyError(node_id)
+
+    def partition(self, node_ids: Iterable[str]) -> None:
+        """Cut these nodes off from the rest (a host whose link is lost), until
+        :meth:`heal`; see :meth:`MemoryNetwork.partition`."""
+        self.network.partition(node_ids)
+        self.settle()
+
+    def heal(self) -> None:
+        self.network.heal()
+        self.settle()
 
     def remove(self, node_id: str) -> None:
         """Stop a node cleanly."""

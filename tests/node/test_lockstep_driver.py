@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import pytest
 
 from sarw_edge.bus.base import Deferred
-from sarw_edge.errors import ConfigError
+from sarw_edge.errors import BusError, ConfigError
 from sarw_edge.node import Lockstep, Node, SimClock, parse_params
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
@@ -211,3 +211,47 @@ def test_a_request_times_out_in_simulated_time() -> None:
     later.held[0].finish([])  # too late: nothing more arrives
     ls.settle()
     assert got == [(0.5, 0)]
+
+
+def test_a_partition_stops_frames_queries_and_tokens_across_it_until_healed() -> None:
+    """Cut ``pub`` off: its frames stop reaching ``sub``, a query from it finds
+    no queryable, and ``sub`` sees its token go (a token declared on sub's
+    side meanwhile shows at once); healed, all come back."""
+    ls = Lockstep(workspace="t")
+    sub = ls.add(Sub, "sub")
+    pub = ls.add(Pub, "pub", {"rate_hz": 5.0})
+    ls.run_until(0.4)
+    before = len(sub.got)
+    assert before == 3 and (pub.token_key, True) in sub.live
+    ls.partition(["pub"])
+    assert sub.live[-1] == (pub.token_key, False)
+    answers: list[int] = []
+    pub.request(keys.key("t", "coord.snapshot"), None, lambda rs: answers.append(len(rs)))
+    late = ls.network.endpoint("t", "late")  # joins on the side of the rest
+    late_token = keys.key("t", "live", device_id="d", node_id="late", incarnation="i1")
+    late.declare_token(late_token)
+    ls.run_until(1.0)
+    assert len(sub.got) == before and answers == [0]
+    assert sub.live[-1] == (late_token, True)
+    with pytest.raises(BusError):
+        ls.partition(["sub"])  # one cut at a time
+    ls.heal()
+    assert sub.live[-1] == (pub.token_key, True)
+    ls.run_until(1.4)
+    assert [round(t, 6) for t, _ in sub.got[before:]] == [1.2, 1.4]
+    pub.request(keys.key("t", "coord.snapshot"), None, lambda rs: answers.append(len(rs)))
+    ls.settle()
+    assert answers == [0, 1]
+
+
+def test_an_answer_in_flight_when_the_link_is_cut_is_lost() -> None:
+    ls = Lockstep(workspace="t")
+    ls.add(Sub, "sub")
+    asker = ls.add(Pub, "asker", {"rate_hz": 0.0})
+    got: list[int] = []
+    asker.request(keys.key("t", "coord.snapshot"), None, lambda rs: got.append(len(rs)), timeout=0.5)
+    ls.network.partition(["asker"])  # asked, not yet answered
+    ls.settle()
+    assert got == []
+    ls.run_until(1.0)
+    assert got == [0]  # the timeout answered

@@ -13,8 +13,9 @@ from sarw_edge.kinds.robot_agent import Phase
 from sarw_edge.manipulation import CarryState, ClaimStatus, ClaimView
 from sarw_edge.node.lockstep import Lockstep
 from sarw_edge.protocol import keys
-from sarw_edge.protocol.frames import GameState
+from sarw_edge.protocol.frames import GameState, OwnershipRelease
 from sarw_edge.workspace.files import load_scenario
+from sarw_edge.workspace.referee import Collected
 
 
 def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() -> None:
@@ -76,5 +77,40 @@ def test_late_claim_news_of_another_hologram_leaves_the_carried_one_in_hand() ->
         assert referee.result.reason == "complete"
         assert agent.rejections.total == 0 and agent.errors.total == 0
         assert any(k in ("released", "handed_over") and h == carried for _, k, h in agent.decisions)
+    finally:
+        ls.close()
+
+
+def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
+    """The lab's partition under the lockstep driver: while the robot carries,
+    its host (base, agent, VPT worker) is cut off for 10 s. The coordinator
+    ends the robot's lease at once and frees the hologram; once healed the
+    robot learns it, plays on without a rejection or an error, and the game
+    completes with every hologram collected once."""
+    sc = load_scenario("compact-1h1r")
+    ls = Lockstep(workspace="cut", seed=5, health=False)
+    try:
+        specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
+        nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+        agent, referee = nodes["agent-r1"], nodes["referee"]
+        probe = ls.network.endpoint("cut", "probe")  # on the coordinator's side
+        released: list[tuple[float, OwnershipRelease]] = []
+        probe.subscribe(
+            keys.pattern("cut", "coord.ownership"),
+            lambda k, f: released.append((ls.clock.now(), f)) if isinstance(f, OwnershipRelease) else None,
+        )
+        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
+        carried, t_cut = agent.carry.hologram_id, ls.clock.now()
+        ls.partition(["base-r1", "agent-r1", "vpt"])
+        ls.run_until(t_cut + 10.0)
+        # the lease ended at once (the human goes on meanwhile)
+        assert [(f.hologram_id, t) for t, f in released if f.agent_id == "r1" and t >= t_cut] == [(carried, t_cut)]
+        ls.heal()
+        ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
+        assert referee.result.reason == "complete"
+        collected = [e.hologram_id for e in referee.events if isinstance(e, Collected)]
+        assert sorted(collected) == sorted(h.id for h in sc.holograms)
+        assert agent.rejections.total == 0 and agent.errors.total == 0
+        assert agent.carry.state is CarryState.IDLE
     finally:
         ls.close()
