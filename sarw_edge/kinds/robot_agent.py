@@ -542,6 +542,7 @@ class RobotAgent(Node[RobotAgentParams]):
             self._pending_cmd = None
         if self.pose is None or not self.active or self.grid is None:
             return
+        self._mend_phase(now)
         if self.phase is Phase.IDLE and self.carry.state is CarryState.IDLE:
             self._adopt_orphan(now)
         if self.carry.state is CarryState.CARRYING:
@@ -567,6 +568,22 @@ class RobotAgent(Node[RobotAgentParams]):
                     self.claims.release(self.carry.hologram_id, place)
             elif now - self.path_sent_at > self.params.replan_s * 3:
                 self._go_to_table(now)
+
+    def _mend_phase(self, now: float) -> None:
+        """Keep the phase in step with the carry: a hologram in hand is carried
+        on, a claim or a release under way is waited for. A disagreement (a
+        path nobody foresaw) is mended and counted here instead of leaving the
+        robot to fail a new carry on every tick with the old one in hand."""
+        c = self.carry.state
+        if c is CarryState.CARRYING and self.phase not in (Phase.CARRY, Phase.DELIVER, Phase.OFFERING):
+            self.count("phase_mended")
+            self._deliver(now)
+        elif c is CarryState.CLAIMING and self.phase is not Phase.CLAIMING:
+            self.count("phase_mended")
+            self.phase = Phase.CLAIMING
+        elif c is CarryState.RELEASING and self.phase is not Phase.RELEASING:
+            self.count("phase_mended")
+            self.phase = Phase.RELEASING
 
     def _adopt_orphan(self, now: float) -> None:
         """A hologram the coordinator says this robot holds that it does not

@@ -114,3 +114,26 @@ def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
         assert agent.carry.state is CarryState.IDLE
     finally:
         ls.close()
+
+
+def test_a_phase_out_of_step_with_the_carry_is_mended_and_counted() -> None:
+    """Whatever sets the robot idle with a hologram still in hand, its next
+    tick carries the hologram on (counted as ``phase_mended``) instead of
+    failing to start a new carry on every tick to the end of the game."""
+    sc = load_scenario("compact-1h1r")
+    ls = Lockstep(workspace="mend", seed=3, health=False)
+    try:
+        specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
+        nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+        agent, referee = nodes["agent-r1"], nodes["referee"]
+        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
+        carried = agent.carry.hologram_id
+        agent._idle()  # out of step: idle, the hologram in hand
+        ls.run_until(ls.clock.now() + 0.5)
+        assert agent.counters.get("phase_mended") == 1.0
+        assert agent.phase in (Phase.CARRY, Phase.DELIVER) and agent.carry.hologram_id == carried
+        ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
+        assert referee.result.reason == "complete"
+        assert agent.rejections.total == 0 and agent.errors.total == 0
+    finally:
+        ls.close()
