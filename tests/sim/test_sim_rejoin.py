@@ -5,6 +5,8 @@ completes; the referee answers where the game stands."""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any
 
 from sarw_edge.apps.study.layout import game_nodes
@@ -18,12 +20,21 @@ from sarw_edge.workspace.files import load_scenario
 from sarw_edge.workspace.referee import Collected
 
 
-def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() -> None:
+@contextlib.contextmanager
+def compact_game(workspace: str, seed: int) -> Iterator[tuple[Lockstep, Any, dict[str, Any], dict[str, Any]]]:
+    """The compact game's nodes under the lockstep driver: (driver, scenario, node specs by id, nodes by id)."""
     sc = load_scenario("compact-1h1r")
-    ls = Lockstep(workspace="rejoin", seed=3, health=False)
+    ls = Lockstep(workspace=workspace, seed=seed, health=False)
     try:
         specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
         nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+        yield ls, sc, specs, nodes
+    finally:
+        ls.close()
+
+
+def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() -> None:
+    with compact_game("rejoin", seed=3) as (ls, sc, specs, nodes):
         agent = nodes["agent-r1"]
         # carrying: to the table, or to the human for a hand-over (the default)
         ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
@@ -48,8 +59,6 @@ def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() ->
         assert referee.result.reason == "complete"
         played_on = again.counters.get("delivered", 0.0) + again.counters.get("handed_over", 0.0)
         assert played_on >= 1.0  # it played on
-    finally:
-        ls.close()
 
 
 def test_late_claim_news_of_another_hologram_leaves_the_carried_one_in_hand() -> None:
@@ -59,11 +68,7 @@ def test_late_claim_news_of_another_hologram_leaves_the_carried_one_in_hand() ->
     completes. (Before, a refusal of Y set the robot idle with X still in
     hand; it then failed to start a new carry on every tick and held X to the
     end of the game.)"""
-    sc = load_scenario("compact-1h1r")
-    ls = Lockstep(workspace="late", seed=3, health=False)
-    try:
-        specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
-        nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+    with compact_game("late", seed=3) as (ls, sc, _, nodes):
         agent = nodes["agent-r1"]
         ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
         carried, phase = agent.carry.hologram_id, agent.phase
@@ -77,8 +82,6 @@ def test_late_claim_news_of_another_hologram_leaves_the_carried_one_in_hand() ->
         assert referee.result.reason == "complete"
         assert agent.rejections.total == 0 and agent.errors.total == 0
         assert any(k in ("released", "handed_over") and h == carried for _, k, h in agent.decisions)
-    finally:
-        ls.close()
 
 
 def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
@@ -87,11 +90,7 @@ def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
     ends the robot's lease at once and frees the hologram; once healed the
     robot learns it, plays on without a rejection or an error, and the game
     completes with every hologram collected once."""
-    sc = load_scenario("compact-1h1r")
-    ls = Lockstep(workspace="cut", seed=5, health=False)
-    try:
-        specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
-        nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+    with compact_game("cut", seed=5) as (ls, sc, _, nodes):
         agent, referee = nodes["agent-r1"], nodes["referee"]
         probe = ls.network.endpoint("cut", "probe")  # on the coordinator's side
         released: list[tuple[float, OwnershipRelease]] = []
@@ -112,19 +111,13 @@ def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
         assert sorted(collected) == sorted(h.id for h in sc.holograms)
         assert agent.rejections.total == 0 and agent.errors.total == 0
         assert agent.carry.state is CarryState.IDLE
-    finally:
-        ls.close()
 
 
 def test_a_phase_out_of_step_with_the_carry_is_mended_and_counted() -> None:
     """Whatever sets the robot idle with a hologram still in hand, its next
     tick carries the hologram on (counted as ``phase_mended``) instead of
     failing to start a new carry on every tick to the end of the game."""
-    sc = load_scenario("compact-1h1r")
-    ls = Lockstep(workspace="mend", seed=3, health=False)
-    try:
-        specs = {s.id: s for s in game_nodes(sc, "compact-1h1r", time_limit_s=600.0)}
-        nodes: dict[str, Any] = {sid: ls.add(node_class(s.kind), sid, s.params) for sid, s in specs.items()}
+    with compact_game("mend", seed=3) as (ls, _, _, nodes):
         agent, referee = nodes["agent-r1"], nodes["referee"]
         ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
         carried = agent.carry.hologram_id
@@ -135,5 +128,3 @@ def test_a_phase_out_of_step_with_the_carry_is_mended_and_counted() -> None:
         ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
         assert referee.result.reason == "complete"
         assert agent.rejections.total == 0 and agent.errors.total == 0
-    finally:
-        ls.close()
