@@ -237,8 +237,16 @@ def test_queryable_handler_error_is_counted_not_fatal(net: tuple[ZenohBus, Zenoh
     q = a.declare_queryable(f"sarw/{WS}/ros/err", handler)
     try:
         with Server(a):
-            assert b.query(f"sarw/{WS}/ros/err", timeout=1.0) == []
-        assert wait_for(lambda: bool(rejected), 5)
+            # asked again until the query reaches the queryable (its route takes a
+            # moment to exist, and an answer refused looks the same: no replies)
+            answers: list[list[tuple[str, Frame]]] = []
+
+            def asked_and_refused() -> bool:
+                answers.append(b.query(f"sarw/{WS}/ros/err", timeout=1.0))
+                return bool(rejected)
+
+            assert wait_for(asked_and_refused, 10)
+        assert all(got == [] for got in answers)  # a refused query gets no reply, every time
     finally:
         q.undeclare()
         a.reject = lambda k, e: None
