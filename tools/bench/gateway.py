@@ -74,7 +74,7 @@ from sarw_edge.bus.zenoh_bus import ZenohSettings, _direct, open_bus  # noqa: E4
 from sarw_edge.protocol import keys  # noqa: E402
 from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose  # noqa: E402
 from sarw_edge.protocol.sample import decode_sample  # noqa: E402
-from tests.support.procs import client_settings, node_command  # noqa: E402
+from tests.support.procs import client_settings, node_command, stop_process  # noqa: E402
 
 WS = "bench"
 #: latencies of the same moves seen on zenoh directly (robot -> coordinator -> here)
@@ -609,13 +609,7 @@ def move_floor(seconds: float) -> list[float]:
         return [(max(at_z[d], at_b[d]) - t) * 1e3 for d, t in sent.items() if d in at_z and d in at_b]
     finally:
         for p in procs:
-            if p.stdin is not None:
-                p.stdin.close()
-        for p in procs:
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            stop_process(p)
         bus.close()
         router.close()
 

@@ -34,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import gateway as bench
 
 from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
+from tests.support.procs import stop_process
 
 SITE = Path(__file__).resolve().parent / "trace_site"
 
@@ -126,9 +127,7 @@ def main() -> None:
         result = asyncio.run(bench.headset_move(port_a, port_b, zport, args.seconds, stamps))
     finally:
         for p in procs.values():
-            p.terminate()
-        for p in procs.values():
-            p.wait(10)
+            stop_process(p)
         router.close()
     rows = follow(read_events(prefix, {p.pid: name for name, p in procs.items()}, stamps))
     if not len(rows):
