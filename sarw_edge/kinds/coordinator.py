@@ -48,7 +48,9 @@ hologram.
 temporary journal that lives as long as the device's run, restarts of the
 node included). Ownership changes, spawns and removals are committed before
 their reply; poses are flushed every ``flush_interval_ms`` (<= 100). A fresh
-journal takes the ``holograms`` preload; an existing one wins over it. On
+journal takes the ``holograms`` preload and the holograms of ``game`` (a
+game file or a scenario: the holograms at their start poses, so a referee of
+the same game finds them all); an existing journal wins over both. On
 start the journal is restored; restored ownerships are kept while their
 holder's token is seen within ``restart_grace_s`` (the leases still alive
 decide the owners), and the table is republished.
@@ -63,6 +65,7 @@ claimants know which incarnation is current and when it is gone
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 
@@ -94,6 +97,7 @@ from sarw_edge.coordinator import (
 from sarw_edge.coordinator.events import JOURNAL_EFFECTS
 from sarw_edge.data.models import game_model_bytes, read_model_file
 from sarw_edge.errors import ConfigError, CoordinatorError, FatalError, ModelError, SarwError, ValidationError
+from sarw_edge.geometry.quaternions import quat_from_yaw
 from sarw_edge.holograms.cache import ModelCache
 from sarw_edge.holograms.game import GAME_MESHES
 from sarw_edge.holograms.model import HologramModel, content_hash, load_model
@@ -121,6 +125,8 @@ from sarw_edge.protocol.frames import (
     Reply,
 )
 from sarw_edge.store import Store, check_db_path, journal_path
+from sarw_edge.workspace.files import load_game
+from sarw_edge.workspace.game import Game
 
 _HASH = re.compile(r"^[0-9a-f]{64}$")
 
@@ -138,6 +144,33 @@ class PreloadHologram:
 
 def _check_db(value: str, p: CoordinatorParams) -> None:
     check_db_path(value, p.create_db_dir)
+
+
+def game_preload(game: Game) -> list[PreloadHologram]:
+    """The holograms of a game at their start poses."""
+    out = []
+    for h in game.holograms:
+        x, y, z, w = (float(q) for q in quat_from_yaw(math.radians(h.yaw_deg)))
+        out.append(PreloadHologram(h.id, h.model, h.position, (x, y, z, w)))
+    return out
+
+
+def preload(p: CoordinatorParams) -> list[PreloadHologram]:
+    """Every hologram a fresh journal starts with: ``holograms``, then ``game``'s."""
+    out = list(p.holograms)
+    if p.game:
+        out += game_preload(load_game(p.game))
+    seen: set[str] = set()
+    for h in out:
+        if h.id in seen:
+            raise ConfigError(f"holograms: {h.id!r} twice (in holograms and in the game {p.game!r})", field="game")
+        seen.add(h.id)
+    return out
+
+
+def _check_game(value: str, p: CoordinatorParams) -> None:
+    if value:
+        preload(p)
 
 
 @dataclass(frozen=True)
@@ -159,6 +192,8 @@ class CoordinatorParams:
     #: model files or game model names to store at start
     models: list[str] = field(default_factory=list)
     holograms: list[PreloadHologram] = field(default_factory=list)
+    #: a game file or scenario whose holograms a fresh journal also takes (at their start poses)
+    game: str = file_param("", _check_game, names=True)
     #: agent ids allowed to spawn and remove (None: every agent)
     spawners: list[str] | None = None
     #: at most one batched state frame per this many ms (changes meanwhile wait
@@ -257,7 +292,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         for name in p.models:
             self._preload_model(name)
         if journal.epoch == 0:  # a fresh journal takes the preload; an existing one wins
-            for h in p.holograms:
+            for h in preload(p):
                 self._preload_hologram(h)
         self.log.info("epoch %d: journal %s, %d hologram(s) restored", self.epoch, path, self.restored)
 

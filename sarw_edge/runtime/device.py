@@ -13,6 +13,9 @@ A device file (YAML; see ``deploy/README.md``)::
       cfg: []                      # ["KEY:VALUE", ...] applied last
       node_mode: peer              # how node processes join: peer (default) | client
     role: robot                    # coordinator | robot | gateway (for certificates and access rules)
+    settings:                      # optional: the device's own settings, read by its nodes
+      robot_id: robot1             #   every node whose parameters have a field of that name
+      camera_mount: [0.1, 0, 0.45, 0, 0, 0]   #   takes it, unless the node sets it itself
     security:                      # optional: the secure profile (TLS between devices, access rules)
       certs: ../certs              # the directory `sarw-edge certs` wrote, relative to this file
       hosts: [192.0.2.2]           # names other devices reach this one by (in its certificate)
@@ -30,17 +33,24 @@ A device file (YAML; see ``deploy/README.md``)::
         replicas: 1                # n > 1 runs e1-0 .. e1-<n-1>
         restart: always            # always | on-failure | never
         stop_device_on_exit: false # exit 0 of this node stops the device
+        optional: false            # true: a configuration error (exit 2) stops this node, not the device
         env: {}
         health_hz: 1.0
         seed: 0
       - id: robot                  # an external process, supervised like a node:
         command: ["{python}", "-m", "sarw_edge.sim.ros2_turtlebot"]   # no kind, no params
         restart: always            # ({python}: this interpreter; {device_dir}: this file's folder)
+        optional: false            # (also allowed here)
 
 Every mistake -- an unknown key, a wrong type, a missing field, an unknown
 node kind, a duplicate id, a bad parameter -- raises
 :class:`~sarw_edge.errors.ConfigError` whose message starts ``FILE:LINE:
 FIELD:`` (lines come from the composed YAML nodes' marks).
+
+``settings`` are written once per device and read by every node that has a
+parameter of that name (a robot's id, its camera's mount on the base, the
+headsets' kind): a setting no node reads is an error, so a typo is not
+silently ignored, and a node's own ``params`` win over it.
 """
 
 from __future__ import annotations
@@ -113,6 +123,9 @@ class NodeSpec:
     params: dict[str, Any] = field(default_factory=dict)
     restart: str = "always"
     stop_device_on_exit: bool = False
+    #: a configuration error of this node (exit code 2) leaves it stopped
+    #: while the device goes on, instead of stopping the device
+    optional: bool = False
     env: dict[str, str] = field(default_factory=dict)
     health_hz: float = 1.0
     seed: int = 0
@@ -120,6 +133,10 @@ class NodeSpec:
     line: int = 0
     #: an external process (its argv) instead of a node kind: ``kind`` is "external"
     command: tuple[str, ...] = ()
+    #: the id the file gives (``vpt`` for replicas ``vpt-0`` ...; the id itself otherwise)
+    group: str = ""
+    #: its replica count follows the cores of the machine that runs it (no ``replicas`` given)
+    replicas_follow_cores: bool = False
 
 
 @dataclass(frozen=True)
@@ -132,6 +149,16 @@ class DeviceFile:
     nodes: tuple[NodeSpec, ...]
     role: str | None = None
     security: SecuritySection | None = None
+    #: the device's settings (``settings:``), as the file gives them
+    settings: dict[str, Any] = field(default_factory=dict)
+    #: the line of each dotted field path (``zenoh.listen[0]``), for messages
+    lines: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def at(self, where: str) -> str:
+        """``FILE:LINE: FIELD`` of a field of the file, for messages."""
+        loc = _Located(self.path)
+        loc.lines = self.lines
+        return f"{self.path}:{loc.line_of(where)}: {where}"
 
     @property
     def node_endpoint(self) -> str:
@@ -161,6 +188,8 @@ class DeviceFile:
             ),
             f"  {len(self.nodes)} node process(es):",
         ]
+        if self.settings:
+            lines.insert(-1, "  settings: " + ", ".join(f"{k} {v}" for k, v in self.settings.items()))
         for n in self.nodes:
             extra = " stop_device_on_exit" if n.stop_device_on_exit else ""
             what = f"command {' '.join(n.command)}" if n.command else f"params {n.params}"
@@ -393,10 +422,13 @@ def parse_device(text: str, path: str = "<string>", base_dir: str | None = None)
     loc = _Located(path)
     data = _compose(text, loc)
     c = _checker(loc)
-    top = _Section(loc, data, "", ("workspace", "device", "role", "zenoh", "security", "supervisor", "nodes"))
+    top = _Section(
+        loc, data, "", ("workspace", "device", "role", "settings", "zenoh", "security", "supervisor", "nodes")
+    )
     workspace = top.get("workspace", c["ident"], required=True)
     device = top.get("device", c["ident"], required=True)
     role = top.get("role", _roles(loc), None)
+    settings: dict[str, Any] = top.get("settings", c["mapping"], {})
 
     z = _Section(
         loc,
@@ -443,13 +475,21 @@ def parse_device(text: str, path: str = "<string>", base_dir: str | None = None)
         raise loc.error("nodes", f"expected a list of nodes, got {_tname(raw_nodes)}")
     nodes: list[NodeSpec] = []
     seen: dict[str, str] = {}
+    read: set[str] = set()
     for i, raw in enumerate(raw_nodes):
-        for spec in _node(loc, c, raw, f"nodes[{i}]", base_dir):
+        for spec in _node(loc, c, raw, f"nodes[{i}]", base_dir, settings, read):
             if spec.id in seen:
                 raise loc.error(f"nodes[{i}].id", f"duplicate node id {spec.id!r} (also at {seen[spec.id]})")
             seen[spec.id] = f"line {spec.line}"
             nodes.append(spec)
-    dev = DeviceFile(path, workspace, device, zenoh, sup, tuple(nodes), role, security)
+    for name in settings:
+        if name not in read:
+            raise loc.error(
+                f"settings.{name}",
+                "no node of this device reads it (a setting goes to each node whose parameters have a field of "
+                "that name and do not set it)",
+            )
+    dev = DeviceFile(path, workspace, device, zenoh, sup, tuple(nodes), role, security, dict(settings), loc.lines)
     if security is not None and security.acl:
         from sarw_edge.security.policy import device_rules
 
@@ -502,7 +542,13 @@ def _security(
 
 
 def _node(
-    loc: _Located, c: dict[str, Callable[[Any, str], Any]], raw: Any, where: str, base_dir: str | None
+    loc: _Located,
+    c: dict[str, Callable[[Any, str], Any]],
+    raw: Any,
+    where: str,
+    base_dir: str | None,
+    settings: dict[str, Any],
+    read: set[str],
 ) -> list[NodeSpec]:
     from sarw_edge.kinds import node_class
 
@@ -510,7 +556,19 @@ def _node(
         loc,
         raw,
         where,
-        ("id", "kind", "params", "replicas", "restart", "stop_device_on_exit", "env", "health_hz", "seed", "command"),
+        (
+            "id",
+            "kind",
+            "params",
+            "replicas",
+            "restart",
+            "stop_device_on_exit",
+            "optional",
+            "env",
+            "health_hz",
+            "seed",
+            "command",
+        ),
     )
     node_id = n.get("id", c["ident"], required=True)
     if "command" in n.data:
@@ -522,12 +580,22 @@ def _node(
         raise loc.error(f"{where}.kind", err.message) from None
     except Exception as err:  # a node module that fails to import
         raise loc.error(f"{where}.kind", f"node kind {kind!r} failed to load: {type(err).__name__}: {err}") from None
-    params = n.get("params", c["mapping"], {})
+    own = n.get("params", c["mapping"], {})
+    fields = {f.name for f in dataclasses.fields(cls.Params)} if dataclasses.is_dataclass(cls.Params) else set()
+    inherited = {k: v for k, v in settings.items() if k in fields and k not in own}
+    read.update(inherited)
+    params = {**inherited, **own}
     try:
         parsed = parse_params(cls.Params, params, f"{where}.params")
     except ConfigError as err:
-        raise loc.error(err.field or f"{where}.params", err.message.partition(": ")[2] or err.message) from None
-    params = _check_files(loc, cls.Params, parsed, params, f"{where}.params", base_dir)
+        at = err.field or f"{where}.params"
+        name = at.removeprefix(f"{where}.params.").split(".")[0].split("[")[0]
+        if name in inherited:
+            at = f"settings.{name}" + at.removeprefix(f"{where}.params.{name}")
+        raise loc.error(at, err.message.partition(": ")[2] or err.message) from None
+    origin = {name: f"settings.{name}" for name in inherited}
+    params = _check_files(loc, cls.Params, parsed, params, f"{where}.params", base_dir, origin)
+    follow_cores = kind == "vpt-worker" and "replicas" not in n.data
     replicas = n.get("replicas", c["positive_int"], _default_replicas(kind))
     health_hz = n.get("health_hz", c["number"], 1.0)
     if health_hz <= 0:
@@ -537,21 +605,32 @@ def _node(
         params=params,
         restart=n.get("restart", _one_of(loc, RESTART), "always"),
         stop_device_on_exit=n.get("stop_device_on_exit", c["bool"], False),
+        optional=n.get("optional", c["bool"], False),
         env=n.get("env", c["env"], {}),
         health_hz=health_hz,
         line=loc.line_of(where),
     )
     seed = n.get("seed", c["int"], 0)
-    if replicas == 1:
+    common["group"] = node_id
+    common["replicas_follow_cores"] = follow_cores
+    if replicas == 1 and not follow_cores:
         return [NodeSpec(id=node_id, seed=seed, **common)]
     return [NodeSpec(id=f"{node_id}-{r}", seed=seed + r, **common) for r in range(replicas)]
 
 
 def _check_files(
-    loc: _Located, cls: type[Any], parsed: Any, params: dict[str, Any], where: str, base_dir: str | None
+    loc: _Located,
+    cls: type[Any],
+    parsed: Any,
+    params: dict[str, Any],
+    where: str,
+    base_dir: str | None,
+    at: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Resolve and check the parameters that name files (:func:`file_param`):
-    the params with relative file names made absolute against ``base_dir``."""
+    the params with relative file names made absolute against ``base_dir``.
+    ``at``: where in the file a parameter came from, when not ``where.NAME``
+    (a device setting)."""
     out = dict(params)
     for name, fp in file_params(cls):
         value = getattr(parsed, name)
@@ -569,7 +648,8 @@ def _check_files(
             fp.check(value, parsed)
         except SarwError as err:
             msg = err.message
-            raise loc.error(f"{where}.{name}", msg[len(name) + 2 :] if msg.startswith(f"{name}: ") else msg) from None
+            field_ = (at or {}).get(name, f"{where}.{name}")
+            raise loc.error(field_, msg[len(name) + 2 :] if msg.startswith(f"{name}: ") else msg) from None
     return out
 
 
@@ -592,6 +672,7 @@ def _external(
         kind=EXTERNAL,
         restart=n.get("restart", _one_of(loc, RESTART), "always"),
         stop_device_on_exit=n.get("stop_device_on_exit", c["bool"], False),
+        optional=n.get("optional", c["bool"], False),
         env=n.get("env", c["env"], {}),
         line=loc.line_of(where),
         command=command,

@@ -261,6 +261,11 @@ def _common(workspace: str, device: str, node_ids: Iterable[str]) -> dict[Action
     return out
 
 
+def replica_pattern(group: str) -> str:
+    """The node id chunk of every replica of ``group`` (``vpt-0``, ``vpt-1``, ...)."""
+    return f"{group}-$*"
+
+
 def device_rules(dev: Any, role: str | None = None) -> DeviceRules:
     """The rules of a loaded device file (``dev``: a :class:`~sarw_edge.runtime.device.DeviceFile`),
     checked against its role. Raises :class:`ConfigError` naming the node
@@ -275,12 +280,18 @@ def device_rules(dev: Any, role: str | None = None) -> DeviceRules:
     # an external process (``command:``) is no node of the bus: on loopback it
     # gets what the device's nodes may do, nothing of its own
     nodes = [n for n in dev.nodes if not getattr(n, "command", ())]
-    merged: dict[Action, set[str]] = _common(dev.workspace, dev.device, [n.id for n in nodes])
+    # replicas whose count follows the cores of the machine that runs them are
+    # one rule for every id of the group, so a policy does not depend on the
+    # machine that computed it
+    ids = {n.id: replica_pattern(n.group) if n.replicas_follow_cores else n.id for n in nodes}
+    nodes = list({ids[n.id]: n for n in nodes}.values())
+    merged: dict[Action, set[str]] = _common(dev.workspace, dev.device, [ids[n.id] for n in nodes])
     for n in nodes:
         cls = node_class(n.kind)
         params = parse_params(cls.Params, n.params, f"{n.id}.params")
-        where = f"{dev.path}:{n.line}: nodes[{n.id}]"
-        for action, got in node_rules(cls.USES, dev.workspace, params, dev.device, n.id, role, where).items():
+        where = f"{dev.path}:{n.line}: nodes[{n.group or n.id}]"
+        node_id = ids[n.id]
+        for action, got in node_rules(cls.USES, dev.workspace, params, dev.device, node_id, role, where).items():
             merged[action].update(got)
     return DeviceRules(dev.device, role, {a: minimal(v) for a, v in merged.items()}, bool(dev.exposed()))
 
