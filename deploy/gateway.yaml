@@ -16,7 +16,7 @@ workspace: lab
 device: hololens-gw
 zenoh:
   mode: router
-  listen: [tcp/127.0.0.1:7448]
+  listen: [tcp/127.0.0.1:7449]     # 7447 coordinator, 7448 robot: all three may share a machine
   connect: [tcp/127.0.0.1:7447]    # the coordinator device
 nodes:
   - id: gateway

@@ -622,8 +622,10 @@ class NodeReport:
     """A supervised node across its restarts. ``state``: ``running``,
     ``restarting`` (waiting ``restart_in_s`` to start again), ``crash-looping``
     (``crash_loop_after`` quick exits in a row; ``last_error`` says why),
-    ``stopped`` or ``finished``. ``rejected`` and ``errors`` total every
-    incarnation, also those no longer listed (``incarnations`` keeps the latest)."""
+    ``config-error`` (stopped by a configuration error, exit code 2, and not
+    restarted; ``last_error`` says which), ``stopped`` or ``finished``.
+    ``rejected`` and ``errors`` total every incarnation, also those no longer
+    listed (``incarnations`` keeps the latest)."""
 
     node_id: str
     kind: str

@@ -191,7 +191,7 @@ class DeviceFile:
         if self.settings:
             lines.insert(-1, "  settings: " + ", ".join(f"{k} {v}" for k, v in self.settings.items()))
         for n in self.nodes:
-            extra = " stop_device_on_exit" if n.stop_device_on_exit else ""
+            extra = (" stop_device_on_exit" if n.stop_device_on_exit else "") + (" optional" if n.optional else "")
             what = f"command {' '.join(n.command)}" if n.command else f"params {n.params}"
             lines.append(f"    {n.id:<20} {n.kind:<16} restart {n.restart}{extra} {what}")
         return "\n".join(lines)

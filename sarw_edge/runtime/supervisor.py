@@ -12,6 +12,14 @@ them:
   after ``crash_loop_after`` (3) quick exits in a row the node is reported
   crash-looping, with its last error; the supervisor logs each exit with its
   code;
+* a node that exits with code 2 (a configuration error: ``sarw-edge node``
+  exits 2 when its kind, its parameters or its start raise
+  :class:`~sarw_edge.errors.ConfigError`; an external process is taken at its
+  word) is never restarted, whatever its ``restart`` policy, since it would
+  fail the same way again: the supervisor logs the node and its last error
+  line and stops the whole device, which then exits 2; a node marked
+  ``optional: true`` is instead left stopped while the device goes on, its
+  state ``config-error`` in the report;
 * it keeps each node's last reported rejections and errors per incarnation
   (:mod:`sarw_edge.runtime.history`), which outlive the node's restarts, and
   answers ``device/<device>/report`` with them (``sarw-edge status`` shows
@@ -19,7 +27,8 @@ them:
 * a node with ``stop_device_on_exit: true`` that exits with code 0 (it set
   ``finished``: its work is done, e.g. a simulated game ended) stops the whole
   device, which then exits 0;
-* when every node has ended and none will restart, the device stops (a
+* when every node has ended and none will restart, the device stops, exit 0
+  if they all exited 0, 2 if one ended with a configuration error, else 1 (a
   device without nodes is a plain router and runs until stopped);
 * SIGINT, SIGTERM or ``--for`` stop it: SIGTERM to every node, SIGKILL after
   ``grace_s``, the session closed, exit 0.
@@ -57,6 +66,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import DeviceReport, Frame, Header, NodeHealth, NodePresence, NodeReport
 from sarw_edge.runtime.device import DeviceFile, NodeSpec, beyond_loopback, node_endpoint
 from sarw_edge.runtime.history import NodeHistory
+from sarw_edge.runtime.node_proc import EXIT_CONFIG
 from sarw_edge.store import ENV_RUN_DIR
 
 #: a node's parameters longer than this (as JSON) go in a file, ``--params @FILE``
@@ -80,6 +90,8 @@ class _Child:
     #: the last lines the process printed (its last error line is kept at exit)
     tail: deque[str] = field(default_factory=lambda: deque(maxlen=50))
     finished: bool = False
+    #: it exited with a configuration error (code 2): it is not started again
+    config_error: bool = False
 
 
 def _describe(code: int) -> str:
@@ -148,6 +160,8 @@ class Supervisor:
         self.run_dir = ""
         self._stop = threading.Event()
         self._stop_reason = ""
+        #: what :meth:`run` returns once stopped
+        self._code = 0
         self._out_lock = threading.Lock()
         self._params_dir: str | None = None
 
@@ -241,12 +255,35 @@ class Supervisor:
         child.last_code = code
         child.proc = None
         child.finished = code == 0
-        child.history.exited(pid, _describe(code), _last_error(list(child.tail)) if code else "")
+        error = _last_error(list(child.tail)) if code else ""
+        child.history.exited(pid, _describe(code), error)
         if self._stop.is_set():
             return
         if spec.stop_device_on_exit and code == 0:
             log.info("node %s finished (exit code 0): stopping device %s", spec.id, self.device.device)
             self.stop(f"node {spec.id} finished")
+            return
+        if code == EXIT_CONFIG:  # it would fail the same way again: never restarted
+            child.config_error = True
+            child.next_start = None
+            why = error or "no error line printed"
+            if spec.optional:
+                log.error(
+                    "node %s exited with a configuration error (exit code 2): %s; optional: left stopped, "
+                    "device %s goes on",
+                    spec.id,
+                    why,
+                    self.device.device,
+                )
+                return
+            log.error(
+                "node %s exited with a configuration error (exit code 2): %s; stopping device %s",
+                spec.id,
+                why,
+                self.device.device,
+            )
+            self._code = EXIT_CONFIG
+            self.stop(f"node {spec.id} has a configuration error: {why}")
             return
         again = spec.restart == "always" or (spec.restart == "on-failure" and code != 0)
         if not again:
@@ -272,6 +309,8 @@ class Supervisor:
         looping = c.quick_exits >= sup.crash_loop_after
         if c.proc is not None:
             return ("crash-looping" if looping and now - c.started_at < sup.stable_s else "running"), 0.0
+        if c.config_error:
+            return "config-error", 0.0
         if c.next_start is None:
             return ("finished" if c.finished else "stopped"), 0.0
         return ("crash-looping" if looping else "restarting"), c.next_start - now
@@ -308,8 +347,11 @@ class Supervisor:
             self._stop.set()
 
     def run(self, duration: float | None = None) -> int:
-        """Run until a signal, ``duration`` seconds, or the nodes are done.
-        Returns 0 on a clean stop, 1 when the last nodes ended in failure."""
+        """Run until a signal, ``duration`` seconds, a configuration error of
+        a node that is not optional, or the nodes are done. Returns 0 on a
+        clean stop, 2 on a configuration error (of a node that is not optional,
+        or of one of the last nodes to end), 1 when the last nodes ended in
+        another failure."""
         from sarw_edge.bus.zenoh_bus import open_bus
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -324,7 +366,6 @@ class Supervisor:
                 f"(is another device running there?): {err}"
             ) from None
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        code = 0
         self._warn_exposed()
         self.run_dir = tempfile.mkdtemp(prefix=f"sarw-{self.device.device}-")
         ws, dev = self.device.workspace, self.device.device
@@ -358,7 +399,8 @@ class Supervisor:
                 ended = all(c.proc is None and c.next_start is None for c in self.children)
                 if self.children and ended and not self._stop.is_set():
                     failed = [c.spec.id for c in self.children if c.last_code not in (0, None)]
-                    code = 1 if failed else 0
+                    config = any(c.config_error for c in self.children)
+                    self._code = EXIT_CONFIG if config else 1 if failed else 0
                     self.stop("every node has ended" + (f" ({', '.join(failed)} failed)" if failed else ""))
                     break
                 bus.inbox.drain(timeout=0.05)  # health and presence of the nodes, report queries
@@ -372,7 +414,7 @@ class Supervisor:
             if self._params_dir is not None:
                 shutil.rmtree(self._params_dir, ignore_errors=True)
         log.info("device %s stopped", self.device.device)
-        return code
+        return self._code
 
     def _warn_exposed(self) -> None:
         for ep in self.settings.listen or ():

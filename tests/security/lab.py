@@ -22,6 +22,7 @@ from typing import Any
 import yaml
 
 from sarw_edge.apps.study.layout import device_file
+from sarw_edge.runtime.device import node_endpoint
 from sarw_edge.workspace.files import load_scenario
 from tests.support.netns import Hosts
 from tests.support.procs import REPO, process_log, spawn, stop_process
@@ -35,7 +36,12 @@ PLACES = {
     "robot": {"alignment", "vpt-worker", "sim-robot", "robot-agent"},
     "gw": {"sim-headset", "sim-human", "gateway"},
 }
-ENDPOINT = "tcp/127.0.0.1:7447"  # every device's loopback endpoint, in its own namespace
+#: each device's loopback endpoint (its file's, as shipped), in its own namespace
+ENDPOINTS = {
+    host: node_endpoint(tuple(yaml.safe_load((REPO / "deploy" / "lab" / f"{name}.yaml").read_text())["zenoh"]["listen"]))
+    for host, name in FILES.items()
+}
+ENDPOINT = ENDPOINTS["coord"]
 COORD_TLS = "tls/192.0.2.1:7447"
 #: what the game watcher, started before the robot's and the gateway's devices, records
 GAME_KEYS = ("sarw/lab/game/events", "sarw/lab/coord/ownership/*")
@@ -82,6 +88,7 @@ def write_files(tmp: Path) -> dict[str, Path]:
     paths = {}
     for host, name in FILES.items():
         data = yaml.safe_load((REPO / "deploy" / "lab" / f"{name}.yaml").read_text())
+        data.pop("settings", None)  # the lab's robot, camera and game: the compact game's nodes set their own
         data["nodes"] = nodes[host]
         path = tmp / f"{name}.yaml"
         path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -140,7 +147,7 @@ class Lab:
     def watch(self, host: str, keyexprs: Sequence[str], *flags: str) -> Watch:
         argv = [sys.executable, "-m", "tests.security.watch", *keyexprs, *flags]
         if "--connect" not in flags:
-            argv += ["--connect", ENDPOINT]
+            argv += ["--connect", ENDPOINTS[host]]
         w = Watch(self.spawn(host, argv, f"watch-{host}"))
         assert wait(w.ready, 30), process_log(w.proc)
         return w

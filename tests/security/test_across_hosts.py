@@ -22,7 +22,7 @@ import yaml
 
 from sarw_edge.workspace.files import load_scenario
 from tests.security.forge import HUGE
-from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
+from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, ENDPOINTS, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
 from tests.support import netns
 from tests.support.procs import process_log
 
@@ -168,7 +168,7 @@ def test_a_robot_certified_as_r1_acting_as_r2_reaches_nobody(the_lab: Lab) -> No
     seen = {h: lb.watch(h, watched) for h in ("coord", "gw")}
     attacks = ("r2_cmd", "r2_pose", "state", "grant", "move_as_h1", "claim_as_h1", "release_as_h1", "control")
     direct = ["--connect", COORD_TLS, "--tls", str(lb.certs), "--identity", "robot1"]
-    for flags in (direct, ["--connect", ENDPOINT]):
+    for flags in (direct, ["--connect", ENDPOINTS["robot"]]):
         done = lb.run("robot", forge(*attacks, "--count", "5", *flags))
         assert done.stdout, done.stderr
         out = json.loads(done.stdout.splitlines()[-1])
@@ -209,7 +209,7 @@ def test_a_forged_state_with_a_huge_version_is_refused_by_mirrors(the_lab: Lab) 
 
     assert wait(lambda: bool(w.frames()), 10)
     before = rejected().get("version_jump", 0)
-    peer = ["--mode", "peer", "--connect", ENDPOINT, "--listen", "tcp/127.0.0.1:0"]
+    peer = ["--mode", "peer", "--connect", ENDPOINTS["gw"], "--listen", "tcp/127.0.0.1:0"]
     done = lb.run("gw", forge("state_live", "--hologram", "apple", *peer))
     out = json.loads(done.stdout.splitlines()[-1])
     assert out["linked"] is True and out["epoch"] >= 0, done.stdout + done.stderr
