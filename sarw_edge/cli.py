@@ -2,7 +2,7 @@
 
 ::
 
-    sarw-edge check FILE                 validate a device file, print a summary and its access rules
+    sarw-edge check FILE...              validate device files (alone and as one lab set), print their rules
     sarw-edge certs FILE...              the workspace CA, device certificates, the access policy
     sarw-edge up FILE [--for S]          run a device: its router and one process per node
     sarw-edge node KIND --id ID ...      run one node in the foreground
@@ -80,8 +80,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    c = sub.add_parser("check", help="validate a device file without starting it; show its access rules")
-    c.add_argument("file")
+    c = sub.add_parser(
+        "check", help="validate device files without starting them (each alone, then as one set); show access rules"
+    )
+    c.add_argument("files", nargs="+", metavar="FILE", help="device files; several: checked together as one lab set")
+    c.add_argument(
+        "--separate-hosts",
+        action="store_true",
+        help="the files run on separate machines (ports are then compared within a device only)",
+    )
 
     ce = sub.add_parser("certs", help="make the workspace CA, a certificate per device and the access policy")
     ce.add_argument("files", nargs="+", metavar="FILE", help="every device file of the workspace")
@@ -175,15 +182,7 @@ def _run(ns: argparse.Namespace) -> int:
 
         return run_node_process(spec, client_settings(zenoh_settings(ns)))
     if cmd == "check":
-        from sarw_edge.runtime.device import load_device
-
-        dev = load_device(ns.file)
-        print(dev.summary())
-        if dev.role is not None:
-            from sarw_edge.security.policy import describe, device_rules
-
-            print(describe(device_rules(dev)))
-        return 0
+        return _check(ns.files, one_host=not ns.separate_hosts)
     if cmd == "certs":
         from sarw_edge.security.issue import make_certs
 
@@ -219,6 +218,22 @@ def _run(ns: argparse.Namespace) -> int:
             return rcli.replay(ns, settings)
         return rcli.view(ns, settings)
     raise AssertionError(cmd)
+
+
+def _check(files: list[str], *, one_host: bool) -> int:
+    from sarw_edge.runtime.device import load_device
+    from sarw_edge.runtime.device_set import ERROR, check_set
+    from sarw_edge.security.policy import describe, device_rules
+
+    devices = [load_device(f) for f in files]
+    for dev in devices:
+        print(dev.summary())
+        if dev.role is not None:
+            print(describe(device_rules(dev)))
+    findings = check_set(devices, one_host=one_host)
+    for f in findings:
+        print(f, file=sys.stderr if f.level == ERROR else sys.stdout)
+    return EXIT_CONFIG if any(f.level == ERROR for f in findings) else 0
 
 
 def _sim(argv: list[str]) -> int:

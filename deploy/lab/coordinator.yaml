@@ -10,7 +10,7 @@ device: coordinator
 role: coordinator
 settings:
   # the game of the lab: the coordinator preloads its holograms, the referee plays it
-  game: ../maps/paper-1h1r-game.yaml
+  game: room/paper-1h1r-game.yaml
 zenoh:
   mode: router
   # loopback for this device's nodes; TLS on the lab network address, nothing else

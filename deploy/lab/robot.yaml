@@ -57,7 +57,8 @@ nodes:
   - id: augment-image
     kind: augment-image
   # the robot's decisions: the room it plans in and the game it plays, both
-  # relative to this file (your room: sarw-edge sim export, or Nav2's map_saver)
+  # relative to this file: room/ is the paper room, as `sarw-edge sim export paper-1h1r
+  # --out deploy/lab/room` wrote it (your room: docs/lab.md)
   - id: agent
     kind: robot-agent
-    params: {map: ../maps/paper-1h1r.yaml, game: ../maps/paper-1h1r-game.yaml, wait_for_start: true}
+    params: {map: room/paper-1h1r.yaml, game: room/paper-1h1r-game.yaml, wait_for_start: true}

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import shutil
 import ssl
 from pathlib import Path
 
@@ -17,7 +16,7 @@ from websockets.exceptions import InvalidStatus
 from sarw_edge.gateway.throttle import AuthThrottle, redact
 from sarw_edge.security.issue import make_certs
 from tests.gateway.conftest import running_gateway
-from tests.support.procs import REPO
+from tests.support.procs import copy_lab
 
 SECRET = "s3cret-do-not-log"
 
@@ -69,8 +68,7 @@ def test_guessing_tokens_is_throttled_and_no_token_is_logged(caplog: pytest.LogC
 
 
 def test_a_headset_verifies_the_gateways_wss_certificate_with_the_workspace_ca(tmp_path: Path) -> None:
-    for f in (REPO / "deploy" / "lab").glob("*.yaml"):
-        shutil.copy(f, tmp_path / f.name)
+    copy_lab(tmp_path)
     make_certs(sorted(tmp_path.glob("*.yaml")))
     certs = tmp_path / "certs"
     params = {"tokens": [SECRET], "tls_cert": str(certs / "hololens-gw.pem"), "tls_key": str(certs / "hololens-gw.key")}

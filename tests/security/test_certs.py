@@ -18,7 +18,7 @@ from sarw_edge.security.certs import CertDir, read_identity, verify
 from sarw_edge.security.issue import make_certs
 from sarw_edge.security.policy import Policy
 from sarw_edge.security.profile import check_identity, device_cfg, tool_cfg
-from tests.support.procs import REPO
+from tests.support.procs import REPO, copy_lab
 
 LAB = REPO / "deploy" / "lab"
 
@@ -26,8 +26,7 @@ LAB = REPO / "deploy" / "lab"
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("lab")
-    for f in LAB.glob("*.yaml"):
-        shutil.copy(f, d / f.name)
+    copy_lab(d)
     make_certs(sorted(d.glob("*.yaml")))
     return d
 
@@ -66,11 +65,10 @@ def test_a_device_checks_its_certificate_and_the_policy(lab: Path) -> None:
 
 
 def test_a_stale_policy_or_a_wide_key_stops_the_device(tmp_path: Path) -> None:
-    for f in LAB.glob("*.yaml"):
-        shutil.copy(f, tmp_path / f.name)
+    copy_lab(tmp_path)
     make_certs(sorted(tmp_path.glob("*.yaml")))
     robot = tmp_path / "robot.yaml"
-    robot.write_text(robot.read_text().replace("robot_id: robot1}", "robot_id: robot7}", 1))
+    robot.write_text(robot.read_text().replace("  robot_id: robot1\n", "  robot_id: robot7\n", 1))
     with pytest.raises(SecurityError, match="differ from its device file"):
         device_cfg(load_device(robot))
     key = tmp_path / "certs" / "hololens-gw.key"
@@ -80,16 +78,14 @@ def test_a_stale_policy_or_a_wide_key_stops_the_device(tmp_path: Path) -> None:
 
 
 def test_another_cas_certificate_does_not_verify(lab: Path, tmp_path: Path) -> None:
-    for f in LAB.glob("*.yaml"):
-        shutil.copy(f, tmp_path / f.name)
+    copy_lab(tmp_path)
     make_certs([tmp_path / "robot.yaml"], out=tmp_path / "other")
     with pytest.raises(SecurityError, match=r"not issued by|does not verify"):
         verify(tmp_path / "other" / "robot1.pem", lab / "certs" / "ca.pem")
 
 
 def test_the_ca_is_kept_unless_replaced(tmp_path: Path) -> None:
-    for f in LAB.glob("*.yaml"):
-        shutil.copy(f, tmp_path / f.name)
+    copy_lab(tmp_path)
     files = sorted(tmp_path.glob("*.yaml"))
     r1 = make_certs(files)
     ca = (tmp_path / "certs" / "ca.pem").read_bytes()
@@ -103,8 +99,7 @@ def test_the_ca_is_kept_unless_replaced(tmp_path: Path) -> None:
 
 
 def test_cli_certs_and_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    for f in LAB.glob("*.yaml"):
-        shutil.copy(f, tmp_path / f.name)
+    copy_lab(tmp_path)
     assert main(["certs", *map(str, sorted(tmp_path.glob("*.yaml")))]) == 0
     out = capsys.readouterr().out
     assert "certificate robot1" in out and "keep ca.key off the devices" in out

@@ -5,7 +5,6 @@ hosts in test_across_hosts.py)."""
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pytest
@@ -17,7 +16,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, HologramStates, Pose, RobotPose
 from sarw_edge.runtime.device import load_device, parse_device
 from sarw_edge.security.policy import Policy, access_control, device_rules, minimal, node_rules
-from tests.support.procs import REPO, free_port, wait_for
+from tests.support.procs import REPO, copy_lab, free_port, wait_for
 
 LAB = REPO / "deploy" / "lab"
 
@@ -92,8 +91,7 @@ def test_a_relay_may_forward_what_any_device_may_send() -> None:
 def test_zenoh_enforces_the_rules(tmp_path: Path) -> None:
     """A router with the coordinator's rules: its own nodes (on loopback) may
     publish hologram states, never a robot's pose."""
-    for f in LAB.glob("*.yaml"):
-        shutil.copy(f, tmp_path / f.name)
+    copy_lab(tmp_path)
     port = free_port()
     text = (
         (tmp_path / "coordinator.yaml")
@@ -101,7 +99,7 @@ def test_zenoh_enforces_the_rules(tmp_path: Path) -> None:
         .replace("7447", str(port))
         .replace(", tls/192.0.2.1:" + str(port), "")
     )
-    dev = parse_device(text.replace("security:\n  certs: certs\n", ""), "coordinator.yaml")
+    dev = parse_device(text.replace("security:\n  certs: certs\n", ""), "coordinator.yaml", str(tmp_path))
     p = lab_policy()
     p.devices["coordinator"] = device_rules(dev)
     acl = "access_control:" + json.dumps(access_control(p, "coordinator"))

@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -232,3 +233,13 @@ def sarw_edge(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[
         text=True,
         timeout=timeout,
     )
+
+
+LAB = REPO / "deploy" / "lab"
+
+
+def copy_lab(dst: Path) -> Path:
+    """The shipped lab set (its device files and the room they name) in ``dst``,
+    without certificates; ``dst`` itself is returned."""
+    shutil.copytree(LAB, dst, dirs_exist_ok=True, ignore=shutil.ignore_patterns("certs"))
+    return dst
