@@ -16,6 +16,9 @@
 #   sarw-edge sim study --trials 10 --seed 0 --out runs/study
 workspace: sim
 device: sim-laptop
+settings:                        # read by every node that has the parameter
+  robot_id: r1
+  camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]   # the Kinect tilted up 11.5 deg to see heads
 zenoh:
   listen: [tcp/127.0.0.1:7447]
 nodes:
@@ -25,31 +28,24 @@ nodes:
     params:
       tick_hz: 50.0
       keepalive_hz: 1.0
-      holograms:
-        - {id: bottle, model: bottle, position: [2.62, 1.0, 0.9]}
-        - {id: roman_tomato, model: roman_tomato, position: [2.0, -2.8, 0.0]}
-        - {id: apple, model: apple, position: [-1.5, 2.26, 0.5]}
-        - {id: carrot, model: carrot, position: [-2.5, -2.8, 0.0], orientation: [0.0, 0.0, 0.258819, 0.965926]}
-        - {id: tomato, model: tomato, position: [-3.1, -0.5, 2.0]}
-        - {id: cabbage, model: cabbage, position: [2.2, 3.17, 0.0]}
+      game: paper-1h1r           # the game's six holograms at their start poses
   # the robot laptop's nodes: alignment of the headset's world to map from the
   # robot's sightings of the human's head, VPT, augmented clouds and images, the agent
   - id: alignment
     kind: alignment
-    params: {camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
   - id: vpt
     kind: vpt-worker
     replicas: 1
     params: {objects_hz: 5.0, regions_hz: 0.5, resolution: 0.2, samples: 32}
   - id: augment-cloud
     kind: augment-cloud
-    params: {robot_id: r1, sample_count: 512, camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
+    params: {sample_count: 512}
   - id: augment-image
     kind: augment-image
-    params: {robot_id: r1, sample_count: 1024, camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
+    params: {sample_count: 1024}
   - id: agent
     kind: robot-agent
-    params: {robot_id: r1, map: paper-1h1r, rate_hz: 5.0, move_hz: 10.0, wait_for_start: true}
+    params: {map: paper-1h1r, rate_hz: 5.0, move_hz: 10.0, wait_for_start: true}
   # the HoloLens gateway (a rosbridge v2 server): real headset apps may join
   - id: gateway
     kind: gateway
@@ -68,13 +64,11 @@ nodes:
   - id: base-r1
     kind: sim-robot
     params:
-      robot_id: r1
       scenario: paper-1h1r
       rate_hz: 20.0
       pose_hz: 10.0
       camera_hz: 1.0
       keypoints_hz: 5.0
-      camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]   # the Kinect tilted up 11.5 deg to see heads
   # the game: starts when the table holds every hologram, ends when all are on the table
   - id: referee
     kind: game-referee

@@ -8,6 +8,8 @@
   colour images, or a simulated robot's detector); keypoints in pixels (the
   detector's) need ``pixel_keypoints: true`` and the same robot's depth
   images and camera info;
+* **a robot's map**: a ``robot-agent`` that names no map plans in a built-in
+  scenario (a note);
 * **the game's holograms**: a ``game-referee`` waits until the coordinator
   holds every hologram of its game, so a coordinator of the set must preload
   them (``game:`` naming the same game, or ``holograms``);
@@ -97,6 +99,7 @@ def check_set(devices: Sequence[DeviceFile], *, one_host: bool = True) -> list[F
     found = [
         *_keypoints(nodes),
         *_game_holograms(nodes),
+        *_default_maps(nodes),
         *_ports(devices, nodes, one_host),
         *_policies(devices),
     ]
@@ -171,6 +174,16 @@ def _game_holograms(nodes: list[_Placed]) -> Iterable[Finding]:
                 f"{r.at('game')}: the game's holograms {', '.join(missing)} are held by no coordinator "
                 f"({c.at()}): the referee would wait for them forever; give the coordinator "
                 "game: (the same game file) or list them in its holograms",
+            )
+
+
+def _default_maps(nodes: list[_Placed]) -> Iterable[Finding]:
+    for n in nodes:
+        if n.node.kind == "robot-agent" and "map" not in n.node.params and n.param("map_source") == "map":
+            yield Finding(
+                NOTE,
+                f"{n.at('map')}: names no map: the robot plans in the built-in scenario {n.param('map')!r} "
+                "(name your room's map, or map_source: topic for the robot's own)",
             )
 
 

@@ -223,3 +223,10 @@ def test_a_policy_made_on_a_machine_with_more_cores_fits_the_robot(
     robot = load_device(lab / "robot.yaml")
     assert [n.id for n in robot.nodes if n.kind == "vpt-worker"] == ["vpt-0", "vpt-1"]
     assert any(c.startswith("access_control:") and "vpt-$*" in c for c in device_cfg(robot))
+
+
+def test_a_robot_agent_that_names_no_map_is_noted() -> None:
+    agent = "workspace: w\ndevice: r\nnodes:\n  - id: agent\n    kind: robot-agent\n    params: {robot_id: r1}\n"
+    (note,) = check_set([_dev(agent)])
+    assert note.level == "note" and "nodes[agent].params.map: names no map" in note.message
+    assert check_set([_dev(agent.replace("{robot_id: r1}", "{robot_id: r1, map: paper-1h1r}"))]) == []
