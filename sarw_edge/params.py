@@ -4,9 +4,11 @@ in a device file, a scenario or game file) with errors that name the field."""
 from __future__ import annotations
 
 import dataclasses
+import os
 import types
 import typing
 from enum import Enum
+from pathlib import Path
 from typing import Any, TypeVar
 
 from sarw_edge.errors import ConfigError
@@ -111,31 +113,56 @@ def _value(tp: Any, v: Any, where: str) -> Any:
 
 @dataclasses.dataclass(frozen=True)
 class FileParam:
-    """How a parameter that names a file is checked before anything starts.
+    """How a parameter that names a file or a folder is checked before
+    anything starts.
 
     ``check(value, params)`` raises :class:`ConfigError` when the file is
     missing or does not parse, or when the value is empty but needed
-    (``params``: the whole parsed dataclass, the value already resolved). ``resolve``: a relative file name is relative to
-    the device file (else to where the node runs). ``names``: a value that is
-    a plain name (:func:`is_plain_name`) names something built in, not a
-    file."""
+    (``params``: the whole parsed dataclass, the value already resolved).
+    ``resolve``: a relative file name is relative to the device file (else to
+    where the node runs). ``names``: a value that is a plain name
+    (:func:`is_plain_name`) names something built in, not a file.
+    ``literal``: a value for which it holds names no file (a camera's
+    ``device:0``); :meth:`resolved` leaves it as written."""
 
     check: typing.Callable[[str, Any], object]
     resolve: bool = True
     names: bool = False
+    literal: typing.Callable[[str], bool] | None = None
+
+    def resolved(self, value: str, base_dir: str | None) -> str:
+        """``value`` as the node reads it: a relative file name joined to
+        ``base_dir`` (the device file's folder) and made absolute; empty
+        values, absolute ones, plain names (with ``names``), literal values
+        and every value without ``resolve`` or ``base_dir`` as written."""
+        if (
+            not value
+            or not self.resolve
+            or base_dir is None
+            or os.path.isabs(value)
+            or (self.names and is_plain_name(value))
+            or (self.literal is not None and self.literal(value))
+        ):
+            return value
+        return os.path.abspath(os.path.join(base_dir, value))
 
 
 _FILE_PARAM = "sarw_edge.file_param"
 
 
 def file_param(
-    default: str, check: typing.Callable[[str, Any], object], *, resolve: bool = True, names: bool = False
+    default: str,
+    check: typing.Callable[[str, Any], object],
+    *,
+    resolve: bool = True,
+    names: bool = False,
+    literal: typing.Callable[[str], bool] | None = None,
 ) -> Any:
     """A dataclass field (``map: str = file_param("", check_map)``) for a
-    parameter that names a file: ``sarw-edge check`` and ``up`` resolve and
-    check it (:func:`file_params`), so a missing or broken file is an error
-    naming the file and the field before any node starts."""
-    return dataclasses.field(default=default, metadata={_FILE_PARAM: FileParam(check, resolve, names)})
+    parameter that names a file or a folder: ``sarw-edge check`` and ``up``
+    resolve and check it (:func:`file_params`), so a missing or broken file
+    is an error naming the file and the field before any node starts."""
+    return dataclasses.field(default=default, metadata={_FILE_PARAM: FileParam(check, resolve, names, literal)})
 
 
 def file_params(cls: type[Any]) -> list[tuple[str, FileParam]]:
@@ -143,6 +170,54 @@ def file_params(cls: type[Any]) -> list[tuple[str, FileParam]]:
     if not dataclasses.is_dataclass(cls):
         return []
     return [(f.name, f.metadata[_FILE_PARAM]) for f in dataclasses.fields(cls) if _FILE_PARAM in f.metadata]
+
+
+def check_file(value: str, field: str) -> Path:
+    """``value`` names a file that can be read; else a :class:`ConfigError`
+    naming ``field`` and the file (missing, a folder, unreadable)."""
+    path = Path(value)
+    if not path.exists():
+        raise ConfigError(f"{field}: {value!r}: no such file", field=field)
+    if not path.is_file():
+        raise ConfigError(f"{field}: {value!r}: not a file", field=field)
+    try:
+        with path.open("rb"):
+            pass
+    except OSError as err:
+        raise ConfigError(f"{field}: {value!r}: cannot read: {err.strerror}", field=field) from None
+    return path
+
+
+def check_folder(value: str, field: str) -> Path:
+    """``value`` names a folder whose entries can be listed; else a
+    :class:`ConfigError` naming ``field`` and the folder."""
+    path = Path(value)
+    if not path.exists():
+        raise ConfigError(f"{field}: {value!r}: no such folder", field=field)
+    if not path.is_dir():
+        raise ConfigError(f"{field}: {value!r}: not a folder", field=field)
+    try:
+        with os.scandir(path) as entries:
+            next(entries, None)
+    except OSError as err:
+        raise ConfigError(f"{field}: {value!r}: cannot read the folder: {err.strerror}", field=field) from None
+    return path
+
+
+def check_output_folder(value: str, field: str) -> Path:
+    """``value`` names a file to write: the file need not exist, its folder
+    must, and be writable (a typo in a path is an error, not a new folder
+    somewhere); else a :class:`ConfigError` naming ``field``."""
+    if not value:
+        raise ConfigError(f"{field}: expected a file name", field=field)
+    parent = Path(value).parent
+    if not parent.exists():
+        raise ConfigError(f"{field}: {value!r}: the folder {str(parent)!r} does not exist", field=field)
+    if not parent.is_dir():
+        raise ConfigError(f"{field}: {value!r}: {str(parent)!r} is not a folder", field=field)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{field}: {value!r}: cannot write in the folder {str(parent)!r}", field=field)
+    return Path(value)
 
 
 def is_plain_name(value: str) -> bool:

@@ -1,16 +1,87 @@
 """The gateway node's parameters (the ``params:`` of a ``kind: gateway`` node
-in a device file), checked when the file is loaded."""
+in a device file), checked when the file is loaded.
+
+Its files -- ``tls_cert``, ``tls_key``, ``tokens_file`` -- are relative to
+the device file. ``sarw-edge check`` refuses one that is there but does not
+read (not a file, no PEM certificate, a key that is not the certificate's, a
+tokens file that is no JSON object of strings) and lets one be missing, since
+``sarw-edge certs`` loads the same device files to write them; the gateway's
+start refuses a missing one (:func:`check_files`)."""
 
 from __future__ import annotations
 
 import json
+import ssl
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from sarw_edge.errors import ConfigError
 from sarw_edge.gateway.mapping import HeadsetParams, Mapping, RouteParams
 from sarw_edge.gateway.payload import MAX_DEPTH
+from sarw_edge.params import check_file, file_param
 from sarw_edge.protocol.codec import DEFAULT_LIMITS
+
+
+def read_tokens_file(path: str) -> dict[str, str]:
+    """A tokens file's ``{human_id: token}``; a missing or unreadable file,
+    or one that is no JSON object of strings, is a :class:`ConfigError`."""
+    check_file(path, "tokens_file")
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        raise ConfigError(f"tokens_file: {path!r}: cannot read: {err}", field="tokens_file") from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
+        raise ConfigError(f"tokens_file: {path!r}: expected a JSON object {{human_id: token}}", field="tokens_file")
+    return data
+
+
+def check_certificate(path: str) -> None:
+    """``path`` is a readable file with a PEM certificate."""
+    check_file(path, "tls_cert")
+    try:
+        ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT).load_verify_locations(cafile=path)
+    except (OSError, ssl.SSLError, ValueError) as err:
+        raise ConfigError(f"tls_cert: {path!r}: no PEM certificate in it ({err})", field="tls_cert") from None
+
+
+def check_key(path: str, cert: str) -> None:
+    """``path`` is a readable file with the private key of the certificate ``cert``."""
+    check_file(path, "tls_key")
+    try:
+        # a key that asks for a password is refused here, not asked for on the terminal
+        ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER).load_cert_chain(cert, path, password=lambda: b"")
+    except (OSError, ssl.SSLError, ValueError) as err:
+        raise ConfigError(
+            f"tls_key: {path!r}: not an unencrypted PEM key of the certificate {cert!r} ({err})", field="tls_key"
+        ) from None
+
+
+def check_files(p: GatewayParams) -> None:
+    """The gateway's files as its start needs them: each one named is there
+    and reads (the TLS pair loads, the tokens file is a JSON object)."""
+    if p.tokens_file:
+        read_tokens_file(p.tokens_file)
+    if p.tls_cert:
+        check_certificate(p.tls_cert)
+        check_key(p.tls_key, p.tls_cert)
+
+
+def _check_tokens_file(value: str, p: GatewayParams) -> None:
+    if value:
+        read_tokens_file(value)
+
+
+def _check_tls_cert(value: str, p: GatewayParams) -> None:
+    if value:
+        check_certificate(value)
+
+
+def _check_tls_key(value: str, p: GatewayParams) -> None:
+    if value:
+        if p.tls_cert:
+            check_key(value, p.tls_cert)
+        else:
+            check_file(value, "tls_key")
 
 
 @dataclass(frozen=True)
@@ -51,9 +122,10 @@ class GatewayParams:
     #: a JSON file {human_id: token} (``sarw-edge certs`` writes one per
     #: gateway, readable by its owner only): each headset's own token, for
     #: headsets whose ``token`` is empty; keeps the secrets out of device files
-    tokens_file: str = ""
-    tls_cert: str = ""
-    tls_key: str = ""
+    tokens_file: str = file_param("", _check_tokens_file)
+    #: a PEM certificate and its key (both or neither) turn on wss://
+    tls_cert: str = file_param("", _check_tls_cert)
+    tls_key: str = file_param("", _check_tls_key)
     compression: bool = False
     #: carry unmapped topics over zenoh (``sarw/<ws>/ros/<topic>``)
     pass_through: bool = True
@@ -127,19 +199,7 @@ class GatewayParams:
 def headset_tokens(p: GatewayParams) -> dict[str, str]:
     """token -> human id of every headset's own token: its ``token``, else its
     entry in ``tokens_file`` (read at start; a missing file is an error)."""
-    from_file: dict[str, str] = {}
-    if p.tokens_file:
-        try:
-            data = json.loads(Path(p.tokens_file).read_text())
-        except (OSError, ValueError) as err:
-            raise ConfigError(
-                f"params.tokens_file: cannot read {p.tokens_file!r}: {err}", field="params.tokens_file"
-            ) from None
-        if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
-            raise ConfigError(
-                "params.tokens_file: expected a JSON object {human_id: token}", field="params.tokens_file"
-            )
-        from_file = data
+    from_file = read_tokens_file(p.tokens_file) if p.tokens_file else {}
     out = {}
     for h in p.headsets:
         tok = h.token or from_file.get(h.human_id, "")

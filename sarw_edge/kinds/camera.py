@@ -12,6 +12,13 @@ the augmentation nodes run on real images.
 * a video file (anything OpenCV's FFmpeg backend reads: ``.mp4 .avi .mkv``);
 * ``device:N``: the local camera OpenCV opens as index N (``/dev/videoN``).
 
+In a device file ``source`` and ``depth`` are relative to the device file,
+and ``sarw-edge check`` refuses a folder or file that is missing or cannot
+be read, a folder without images, and ``depth`` without a folder source
+(:func:`check_source`, :func:`check_depth`: the node's start runs the same
+checks). ``device:N`` is no path; a path whose last part is ``device:N`` and
+which names nothing reads as ``device:N`` too.
+
 Outputs (for ``robot_id``, in ``frame_id``, default ``<robot_id>/camera``,
 stamped when read): ``robot.color`` (Image ``bgr8`` or ``rgb8``), ``robot.depth``
 (when a depth image matches) and, when ``intrinsics`` ``[fx, fy, cx, cy]`` are
@@ -28,6 +35,7 @@ that does not read or fit, likewise (``camera:depth``).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,16 +47,73 @@ from numpy.typing import NDArray
 from sarw_edge.errors import ConfigError, ValidationError
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
+from sarw_edge.params import check_file, check_folder, file_param
 from sarw_edge.protocol.frames import CameraInfo, Image
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+DEPTH_SUFFIXES = (".png", ".npy", ".tif", ".tiff")
+DEVICE = "device:"
+
+
+def is_device(source: str) -> bool:
+    """Whether ``source`` is written ``device:...``: a local camera, no path."""
+    return source.startswith(DEVICE)
+
+
+def source_device(source: str) -> int | None:
+    """N of a ``device:N`` source; None when ``source`` names a folder or a
+    file. A path whose last part is ``device:N`` and which names nothing is
+    ``device:N`` too."""
+    name = os.path.basename(source)
+    if not is_device(name) or (name != source and os.path.exists(source)):
+        return None
+    idx = name.removeprefix(DEVICE)
+    if not idx.isdigit():
+        raise ConfigError(f"source: expected device:N with N a number, got {name!r}", field="source")
+    return int(idx)
+
+
+def image_files(folder: Path) -> list[Path]:
+    """The images of a folder source, in name order (at least one)."""
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise ConfigError(f"source: no images ({' '.join(IMAGE_SUFFIXES)}) in {str(folder)!r}", field="source")
+    return files
+
+
+def check_source(value: str, p: CameraParams) -> None:
+    """``source`` is ``device:N``, a folder with images, or a readable file
+    (whether OpenCV decodes it, and whether the device opens, the node's
+    start finds out)."""
+    if not value:
+        raise ConfigError("source: expected a folder, a video file or device:N", field="source")
+    if source_device(value) is not None:
+        return
+    path = Path(value)
+    if path.is_dir():
+        image_files(check_folder(value, "source"))
+    elif path.exists():
+        check_file(value, "source")
+    else:
+        raise ConfigError(f"source: {value!r} is no folder, file or device:N", field="source")
+
+
+def check_depth(value: str, p: CameraParams) -> None:
+    """``depth``, when given, is a readable folder beside a folder ``source``."""
+    if not value:
+        return
+    if not p.source or source_device(p.source) is not None or not Path(p.source).is_dir():
+        raise ConfigError("depth: only with a folder source", field="depth")
+    check_folder(value, "depth")
 
 
 @dataclass(frozen=True)
 class CameraParams:
     robot_id: str = "r1"
-    source: str = ""
-    depth: str = ""
+    #: a folder of images, a video file or ``device:N``
+    source: str = file_param("", check_source, literal=is_device)
+    #: a folder of depth images named as the colour ones (with a folder source)
+    depth: str = file_param("", check_depth)
     fps: float = 15.0
     loop: bool = False
     encoding: str = "bgr8"
@@ -63,15 +128,11 @@ class _Folder:
     """Images of a folder in name order, with their depth images by stem."""
 
     def __init__(self, folder: Path, depth: Path | None) -> None:
-        self.files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not self.files:
-            raise ConfigError(f"source: no images ({' '.join(IMAGE_SUFFIXES)}) in {str(folder)!r}", field="source")
+        self.files = image_files(folder)
         self.depths: dict[str, Path] = {}
         if depth is not None:
-            if not depth.is_dir():
-                raise ConfigError(f"depth: {str(depth)!r} is not a folder", field="depth")
             for p in sorted(depth.iterdir()):
-                if p.suffix.lower() in (".png", ".npy", ".tif", ".tiff"):
+                if p.suffix.lower() in DEPTH_SUFFIXES:
                     self.depths.setdefault(p.stem, p)
         self.i = 0
 
@@ -128,13 +189,11 @@ class Camera(Node[CameraParams]):
         self.cap: Any = None
         src = p.source
         fps = p.fps
-        if not src:
-            raise ConfigError("source: expected a folder, a video file or device:N", field="source")
-        if src.startswith("device:"):
-            idx = src.removeprefix("device:")
-            if not idx.isdigit():
-                raise ConfigError(f"source: expected device:N with N a number, got {src!r}", field="source")
-            self.cap = self._open(int(idx), src)
+        check_source(src, p)
+        check_depth(p.depth, p)
+        idx = source_device(src)
+        if idx is not None:
+            self.cap = self._open(idx, src)
             if p.width:
                 self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, p.width)
                 self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, p.height)
@@ -142,13 +201,9 @@ class Camera(Node[CameraParams]):
         elif Path(src).is_dir():
             self.folder = _Folder(Path(src), Path(p.depth) if p.depth else None)
             fps = fps or 15.0
-        elif Path(src).is_file():
+        else:
             self.cap = self._open(src, src)
             fps = fps or float(self.cap.get(cv2.CAP_PROP_FPS) or 0.0) or 15.0
-        else:
-            raise ConfigError(f"source: {src!r} is no folder, file or device:N", field="source")
-        if p.depth and self.folder is None:
-            raise ConfigError("depth: only with a folder source", field="depth")
         self.frame_id = p.frame_id or f"{p.robot_id}/camera"
         self.finished = False
         self.tick_hz = fps
@@ -174,7 +229,7 @@ class Camera(Node[CameraParams]):
             return (None if img is None else np.asarray(img, dtype=np.uint8)), got[1], False
         ok, frame = self.cap.read()
         if not ok:
-            live = self.params.source.startswith("device:")
+            live = source_device(self.params.source) is not None
             return None, None, not live
         return np.asarray(frame, dtype=np.uint8), None, False
 

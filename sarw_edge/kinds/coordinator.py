@@ -66,6 +66,7 @@ claimants know which incarnation is current and when it is gone
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 
@@ -143,6 +144,8 @@ class PreloadHologram:
 
 
 def _check_db(value: str, p: CoordinatorParams) -> None:
+    if os.path.basename(value) == ":memory:":
+        journal_path(":memory:", "coordinator")  # refused: a node process keeps no journal in memory
     check_db_path(value, p.create_db_dir)
 
 
@@ -175,9 +178,9 @@ def _check_game(value: str, p: CoordinatorParams) -> None:
 
 @dataclass(frozen=True)
 class CoordinatorParams:
-    #: SQLite file (relative to where the node runs); "": a temporary journal
-    #: for the device's run (see the docstring). Its directory must exist
-    #: unless ``create_db_dir``.
+    #: SQLite file (in a device file, relative to the device file); "": a
+    #: temporary journal for the device's run (see the docstring). Its
+    #: directory must exist unless ``create_db_dir``.
     db: str = file_param("", _check_db)
     create_db_dir: bool = False
     #: "normal" survives a killed process; "full" also a power loss

@@ -70,7 +70,7 @@ from sarw_edge.gateway.hub import (
 )
 from sarw_edge.gateway.mapping import Bound, HeadsetParams, Mapping, Role, Route
 from sarw_edge.gateway.ops import canonical_type
-from sarw_edge.gateway.params import GatewayParams, headset_tokens
+from sarw_edge.gateway.params import GatewayParams, check_files, headset_tokens
 from sarw_edge.gateway.passthrough import PassThrough
 from sarw_edge.gateway.payload import dumps
 from sarw_edge.gateway.remote_services import ServiceRelay
@@ -164,6 +164,7 @@ class Gateway(Node[GatewayParams]):
         self.server: WebSocketServer | None = None
         self.runner: WebSocketServer | InlineRunner
         if p.serve and not self.ctx.simulated:
+            check_files(p)
             own = headset_tokens(p)
             times = {h.human_id: h.time for h in p.headsets}
             cfg = ServerConfig(

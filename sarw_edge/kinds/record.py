@@ -9,6 +9,11 @@ their answers; and, with ``derived``, writes the Foxglove channels the scene
 view draws (:mod:`sarw_edge.recording.recorder`). ``sarw-edge record`` runs
 this node alone; a device file may start it with the game.
 
+In a device file ``output`` is relative to the device file, and ``sarw-edge
+check`` refuses it when its folder does not exist or cannot be written
+(:func:`check_output`); run alone (``sarw-edge record -o``) the node makes
+the folder.
+
 With ``progress`` it prints a line on stderr once a second (frames, bytes,
 the busiest streams' rates). When the file system refuses bytes (a full
 disk) the node stops recording, keeps the file readable up to its last
@@ -28,16 +33,23 @@ from sarw_edge.bus.base import Handle
 from sarw_edge.errors import ConfigError, RecordingError
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
+from sarw_edge.params import check_output_folder, file_param
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame
 from sarw_edge.recording.recorder import Recorder
 from sarw_edge.recording.writer import McapSink, WriterOptions
 
 
+def check_output(value: str, p: RecordParams) -> None:
+    """The recording's folder exists and can be written (the file itself is
+    made, or overwritten, when the node starts)."""
+    check_output_folder(value, "output")
+
+
 @dataclass(frozen=True)
 class RecordParams:
     #: the MCAP file (split files get _000, _001, ... before the suffix)
-    output: str = "recording.mcap"
+    output: str = file_param("recording.mcap", check_output)
     #: key expressions to record (empty: the whole workspace)
     keys: list[str] = field(default_factory=list)
     #: chunk compression: zstd, lz4 or none

@@ -28,6 +28,7 @@ from sarw_edge.errors import ConfigError
 from sarw_edge.geometry import invert_transform, matrix_from_pose_msg, matrix_from_yaw, pose_msg_from_matrix
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
+from sarw_edge.params import file_param
 from sarw_edge.protocol.frames import HeadPose, SpatialMesh
 from sarw_edge.workspace.files import load_scenario
 from sarw_edge.workspace.world import World
@@ -38,7 +39,8 @@ class SimHeadsetParams:
     """``offset``: ``T_map_holo`` as [x, y, z, yaw_deg]; empty: the scenario's."""
 
     human_id: str = "h1"
-    scenario: str = "paper-1h1r"
+    #: a built-in scenario by name, or a scenario file
+    scenario: str = file_param("paper-1h1r", lambda v, p: load_scenario(v), names=True)
     rate_hz: float = 30.0
     offset: list[float] = field(default_factory=list)
     noise_m: float = 0.0

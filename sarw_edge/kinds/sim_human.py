@@ -39,6 +39,7 @@ from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import GAME, TABLE, Uses, accepts, claims
+from sarw_edge.params import file_param
 from sarw_edge.protocol.frames import AgentKind, HeadPose, RobotPose
 from sarw_edge.sim.bodies import Body
 from sarw_edge.sim.eyes import Eyes
@@ -55,7 +56,8 @@ class SimHumanParams:
     the size of the places the human remembers having seen (metres)."""
 
     human_id: str = "h1"
-    scenario: str = "paper-1h1r"
+    #: a built-in scenario by name, or a scenario file
+    scenario: str = file_param("paper-1h1r", lambda v, p: load_scenario(v), names=True)
     rate_hz: float = 5.0
     randomize: bool = True
     headset: Headset = Headset.HOLOLENS1

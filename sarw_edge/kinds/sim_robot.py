@@ -48,6 +48,7 @@ from sarw_edge.geometry import matrix_from_pose_msg, matrix_from_yaw, pose_msg_f
 from sarw_edge.geometry.camera import camera_mount
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
+from sarw_edge.params import file_param
 from sarw_edge.protocol.frames import (
     BodyKeypoints,
     CameraInfo,
@@ -73,7 +74,8 @@ class SimRobotParams:
     empty for the scenario's."""
 
     robot_id: str = "r1"
-    scenario: str = "paper-1h1r"
+    #: a built-in scenario by name, or a scenario file
+    scenario: str = file_param("paper-1h1r", lambda v, p: load_scenario(v), names=True)
     rate_hz: float = 20.0
     pose_hz: float = 10.0
     camera_hz: float = 1.0

@@ -66,7 +66,7 @@ from typing import Any
 import yaml
 
 from sarw_edge.errors import ConfigError, SarwError
-from sarw_edge.params import file_params, is_plain_name, parse_params
+from sarw_edge.params import file_params, parse_params
 from sarw_edge.protocol import keys
 
 RESTART = ("always", "on-failure", "never")
@@ -417,8 +417,11 @@ def _default_replicas(kind: str) -> int:
     return (os.cpu_count() or 1) if kind == "vpt-worker" else 1
 
 
-def parse_device(text: str, path: str = "<string>", base_dir: str | None = None) -> DeviceFile:
-    """Check a device file's text; ``path`` names it in errors."""
+def parse_device(
+    text: str, path: str = "<string>", base_dir: str | None = None, *, check_files: bool = True
+) -> DeviceFile:
+    """Check a device file's text; ``path`` names it in errors. ``check_files``:
+    the files its nodes' parameters name are checked too (see :func:`_check_files`)."""
     loc = _Located(path)
     data = _compose(text, loc)
     c = _checker(loc)
@@ -477,7 +480,7 @@ def parse_device(text: str, path: str = "<string>", base_dir: str | None = None)
     seen: dict[str, str] = {}
     read: set[str] = set()
     for i, raw in enumerate(raw_nodes):
-        for spec in _node(loc, c, raw, f"nodes[{i}]", base_dir, settings, read):
+        for spec in _node(loc, c, raw, f"nodes[{i}]", base_dir, settings, read, check_files):
             if spec.id in seen:
                 raise loc.error(f"nodes[{i}].id", f"duplicate node id {spec.id!r} (also at {seen[spec.id]})")
             seen[spec.id] = f"line {spec.line}"
@@ -549,6 +552,7 @@ def _node(
     base_dir: str | None,
     settings: dict[str, Any],
     read: set[str],
+    check_files: bool = True,
 ) -> list[NodeSpec]:
     from sarw_edge.kinds import node_class
 
@@ -594,7 +598,7 @@ def _node(
             at = f"settings.{name}" + at.removeprefix(f"{where}.params.{name}")
         raise loc.error(at, err.message.partition(": ")[2] or err.message) from None
     origin = {name: f"settings.{name}" for name in inherited}
-    params = _check_files(loc, cls.Params, parsed, params, f"{where}.params", base_dir, origin)
+    params = _check_files(loc, cls.Params, parsed, params, f"{where}.params", base_dir, origin, check_files)
     follow_cores = kind == "vpt-worker" and "replicas" not in n.data
     replicas = n.get("replicas", c["positive_int"], _default_replicas(kind))
     health_hz = n.get("health_hz", c["number"], 1.0)
@@ -626,24 +630,21 @@ def _check_files(
     where: str,
     base_dir: str | None,
     at: dict[str, str] | None = None,
+    check: bool = True,
 ) -> dict[str, Any]:
     """Resolve and check the parameters that name files (:func:`file_param`):
     the params with relative file names made absolute against ``base_dir``.
     ``at``: where in the file a parameter came from, when not ``where.NAME``
-    (a device setting)."""
+    (a device setting). ``check=False`` resolves without checking (files
+    that are yet to be written, as ``sarw-edge certs`` reads its devices)."""
     out = dict(params)
     for name, fp in file_params(cls):
-        value = getattr(parsed, name)
-        if (
-            value
-            and fp.resolve
-            and base_dir is not None
-            and not os.path.isabs(value)
-            and not (fp.names and is_plain_name(value))
-        ):
-            value = os.path.abspath(os.path.join(base_dir, value))
+        value = fp.resolved(getattr(parsed, name), base_dir)
+        if value != getattr(parsed, name):
             out[name] = value
             parsed = dataclasses.replace(parsed, **{name: value})
+        if not check:
+            continue
         try:
             fp.check(value, parsed)
         except SarwError as err:
@@ -679,11 +680,11 @@ def _external(
     )
 
 
-def load_device(path: str | os.PathLike[str]) -> DeviceFile:
-    """Read and check the device file at ``path``."""
+def load_device(path: str | os.PathLike[str], *, check_files: bool = True) -> DeviceFile:
+    """Read and check the device file at ``path`` (``check_files``: :func:`parse_device`)."""
     p = Path(path)
     try:
         text = p.read_text()
     except OSError as err:
         raise ConfigError(f"{p}: cannot read: {err.strerror}", field=None) from None
-    return parse_device(text, str(p), str(p.parent))
+    return parse_device(text, str(p), str(p.parent), check_files=check_files)

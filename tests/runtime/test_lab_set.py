@@ -75,7 +75,7 @@ def test_a_setting_goes_to_every_node_with_that_parameter_unless_the_node_sets_i
     assert "camera_mount" not in params["detector"]  # the detector has no such parameter
     assert params["alignment"]["camera_mount"] == [0, 0, 1, 0, 0, 0]  # its own wins
     assert params["augment"]["camera_mount"] == dev.settings["camera_mount"] == [0.1, 0.0, 0.45, 0.0, 0.0, 0.0]
-    with pytest.raises(ConfigError, match="settings.camera_mount: no node of this device reads it"):
+    with pytest.raises(ConfigError, match=r"settings\.camera_mount: no node of this device reads it"):
         _dev(text)  # every node that has it sets its own
 
 

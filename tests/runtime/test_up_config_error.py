@@ -23,10 +23,10 @@ BAD_EXTERNAL = "['{python}', '-c', 'import sys; print(\"error: no such lens\", f
 
 def test_a_node_with_a_configuration_error_stops_the_device_with_exit_2(tmp_path: Path) -> None:
     port = free_port()
-    missing = tmp_path / "no-such-folder"
+    # `check` passes it (a local camera is no file to check); the camera's start refuses the encoding
     nodes = (
         "  - {id: beat, kind: echo, params: {rate_hz: 5}}\n"
-        f"  - {{id: cam, kind: camera, params: {{source: {str(missing)!r}}}, restart: always}}\n"
+        "  - {id: cam, kind: camera, params: {source: 'device:0', encoding: yuv}, restart: always}\n"
     )
     up = spawn([sys.executable, "-m", "sarw_edge", "up", str(device_file(tmp_path, port, nodes))], "up")
     try:
@@ -36,7 +36,7 @@ def test_a_node_with_a_configuration_error_stops_the_device_with_exit_2(tmp_path
         assert out.count("started node cam ") == 1, out
         assert "restarting in" not in out, out
         line = next((ln for ln in out.splitlines() if "node cam exited with a configuration error" in ln), "")
-        assert f"(exit code 2): source: {str(missing)!r} is no folder, file or device:N" in line, out
+        assert "(exit code 2): encoding: expected 'bgr8' or 'rgb8', got 'yuv'" in line, out
         assert "stopping device box" in line, out
         # the other node was stopped in order, as on SIGTERM
         assert "stopping device box: node cam has a configuration error" in out, out

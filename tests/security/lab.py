@@ -38,7 +38,9 @@ PLACES = {
 }
 #: each device's loopback endpoint (its file's, as shipped), in its own namespace
 ENDPOINTS = {
-    host: node_endpoint(tuple(yaml.safe_load((REPO / "deploy" / "lab" / f"{name}.yaml").read_text())["zenoh"]["listen"]))
+    host: node_endpoint(
+        tuple(yaml.safe_load((REPO / "deploy" / "lab" / f"{name}.yaml").read_text())["zenoh"]["listen"])
+    )
     for host, name in FILES.items()
 }
 ENDPOINT = ENDPOINTS["coord"]

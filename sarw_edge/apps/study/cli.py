@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sarw_edge.errors import SarwError
-from sarw_edge.workspace.files import builtin_scenarios, load_scenario
+from sarw_edge.workspace.files import builtin_scenarios, is_builtin_name, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -227,8 +227,10 @@ def _device(ns: argparse.Namespace) -> int:
     from sarw_edge.apps.study.layout import device_file
 
     sc = load_scenario(ns.scenario)
+    # a device file's paths are relative to the device file: a scenario file is named by its absolute path
+    ref = ns.scenario if is_builtin_name(ns.scenario) else str(Path(ns.scenario).resolve())
     text = f"# sarw-edge up this file: one live game of {sc.name} ({sc.description})\n" + yaml.safe_dump(
-        device_file(sc, ns.scenario, listen=ns.listen, workspace=ns.workspace), sort_keys=False
+        device_file(sc, ref, listen=ns.listen, workspace=ns.workspace), sort_keys=False
     )
     if ns.out is None:
         print(text, end="")
