@@ -9,6 +9,15 @@ on stderr, never a traceback.
 
 Without ``--connect`` or ``--config`` both join the default device endpoint
 ``tcp/127.0.0.1:7447`` as a client.
+
+On the loopback of a device with access rules, the router lets through what
+the device's rules let it see (its own nodes, and of other devices what it
+receives) and says which that is (:class:`DeviceView`, the router's admin
+space entry). ``status`` then asks that device's supervisor for its report,
+marks the health of a node it cannot see as unknown (``null``), never as
+missing, and names under ``not_visible`` what it cannot see; ``inspect``
+says on stderr when its key expression reaches beyond it. The inspection
+certificate (``--tls``) sees the whole workspace from any host.
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ from dataclasses import dataclass, replace
 from types import FrameType
 from typing import Any
 
+from sarw_edge.bus.base import ReplyHandler
 from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus
 from sarw_edge.errors import ProtocolError
 from sarw_edge.protocol import keys
@@ -31,6 +41,9 @@ from sarw_edge.protocol.frames import DeviceReport, Frame, NodeHealth
 from sarw_edge.protocol.sample import decode_sample
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: what ``status`` and ``inspect`` say of what a device's loopback cannot see, and where to see it
+NOT_VISIBLE = "not visible from this device's rules"
+USE_TLS = "use --tls with the inspection certificate"
 
 
 def client_settings(settings: ZenohSettings | None) -> ZenohSettings:
@@ -44,12 +57,82 @@ def client_settings(settings: ZenohSettings | None) -> ZenohSettings:
     return s
 
 
+@dataclass(frozen=True)
+class DeviceView:
+    """What the router of a device with access rules lets a process on its
+    loopback see (:func:`sarw_edge.security.profile.device_view`): ``sees``
+    the keys whose puts reach it, ``watches`` the liveliness tokens,
+    ``asks`` the keys it may query; ``devices`` every device of the policy."""
+
+    workspace: str
+    device: str
+    role: str
+    relay: bool
+    devices: tuple[str, ...]
+    sees: tuple[str, ...]
+    watches: tuple[str, ...]
+    asks: tuple[str, ...]
+
+    @staticmethod
+    def from_dict(data: Any) -> DeviceView | None:
+        """The view of a router's metadata entry; None when it is no view."""
+        if not isinstance(data, dict):
+            return None
+        try:
+            lists = {k: tuple(str(x) for x in data[k]) for k in ("devices", "sees", "watches", "asks")}
+            return DeviceView(
+                str(data["workspace"]), str(data["device"]), str(data["role"]), data["relay"] is True, **lists
+            )
+        except (KeyError, TypeError):
+            return None
+
+    def sees_key(self, key: str) -> bool:
+        return any(keys.includes(k, key) for k in self.sees)
+
+    def health_visible(self, device: str, node: str) -> bool:
+        return self.sees_key(keys.key(self.workspace, "health", device_id=device, node_id=node))
+
+    def nodes_visible(self, device: str) -> bool:
+        live = keys.pattern(self.workspace, "live", device_id=device)
+        return device == self.device or any(keys.includes(k, live) for k in self.watches)
+
+    def report_visible(self, device: str) -> bool:
+        report = keys.key(self.workspace, "device.report", device_id=device)
+        return any(keys.includes(k, report) for k in self.asks)
+
+
+def router_view(bus: ZenohBus, timeout: float = 1.0) -> DeviceView | None:
+    """The view of the router this session joined, when it is a device's
+    with access rules and the session came over its loopback (the only place
+    its rules let the question in); None elsewhere."""
+    from sarw_edge.security.profile import ADMIN_ROUTER, VIEW_KEY
+
+    try:
+        replies = list(bus.session.get(ADMIN_ROUTER, timeout=timeout))
+    except Exception:  # zenoh's errors have no common base; no view is the answer
+        return None
+    for r in replies:
+        if r.ok is None:
+            continue
+        try:
+            meta = json.loads(r.ok.payload.to_bytes())
+        except ValueError:
+            continue
+        got = meta.get("metadata") if isinstance(meta, dict) else None
+        view = DeviceView.from_dict(got.get(VIEW_KEY) if isinstance(got, dict) else None)
+        if view is not None:
+            return view
+    return None
+
+
 @dataclass
 class LiveNode:
     device: str
     node: str
     incarnation: str
     health: NodeHealth | None = None
+    #: whether its health frames may reach the router the tool joined
+    visible: bool = True
 
     def as_dict(self) -> dict[str, Any]:
         h = self.health
@@ -64,13 +147,15 @@ class LiveNode:
             "errors": dict(h.errors) if h else {},
             "last_error": h.last_error if h else "",
             "counters": dict(h.counters) if h else {},
-            "health": h is not None,
+            # unknown (None) where the device's rules keep its health away
+            "health": True if h is not None else (False if self.visible else None),
         }
 
 
-def gather(bus: ZenohBus, workspace: str, wait: float) -> list[LiveNode]:
+def gather(bus: ZenohBus, workspace: str, wait: float, view: DeviceView | None = None) -> list[LiveNode]:
     """The live nodes of ``workspace``, with health frames gathered for up to
-    ``wait`` seconds (less once every live node has reported)."""
+    ``wait`` seconds (less once every live node has reported, or with a
+    ``view``, every node whose health it sees); ``visible`` set by the view."""
     latest: dict[tuple[str, str], NodeHealth] = {}
 
     def on_health(_key: str, h: NodeHealth) -> None:
@@ -84,12 +169,16 @@ def gather(bus: ZenohBus, workspace: str, wait: float) -> list[LiveNode]:
                 p = keys.parse(tok)
             except ProtocolError:
                 continue
-            live.append(LiveNode(p.ids["device_id"], p.ids["node_id"], p.ids["incarnation"]))
+            dev, node = p.ids["device_id"], p.ids["node_id"]
+            visible = view is None or view.health_visible(dev, node)
+            live.append(LiveNode(dev, node, p.ids["incarnation"], visible=visible))
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
             bus.inbox.drain(timeout=0.05)
             if live and all(
-                (h := latest.get((n.device, n.node))) is not None and h.incarnation == n.incarnation for n in live
+                (h := latest.get((n.device, n.node))) is not None and h.incarnation == n.incarnation
+                for n in live
+                if n.visible
             ):
                 break
         bus.inbox.drain()
@@ -102,11 +191,55 @@ def gather(bus: ZenohBus, workspace: str, wait: float) -> list[LiveNode]:
     return sorted(live, key=lambda n: (n.device, n.node, n.incarnation))
 
 
-def reports(bus: ZenohBus, workspace: str, timeout: float = 2.0) -> list[DeviceReport]:
+def reports(
+    bus: ZenohBus, workspace: str, timeout: float = 2.0, devices: Sequence[str] = (), view: DeviceView | None = None
+) -> list[DeviceReport]:
     """Every device supervisor's report of its nodes (their incarnations,
-    counts that outlived restarts, crash loops), sorted by device."""
-    got = [f for _k, f in bus.query(keys.pattern(workspace, "device.report"), timeout=timeout)]
-    return sorted((f for f in got if isinstance(f, DeviceReport)), key=lambda r: r.device_id)
+    counts that outlived restarts, crash loops), sorted by device. Each of
+    ``devices`` whose report the query on every device's did not bring is
+    asked by name (a relay passes on a query for one device's report, which
+    that device answers, not one for every device's); with a ``view``, only
+    the devices it may ask are asked, by name."""
+    got: dict[str, DeviceReport] = {}
+
+    def keep(replies: Sequence[tuple[str, Frame]]) -> None:
+        for _k, f in replies:
+            if isinstance(f, DeviceReport):
+                got.setdefault(f.device_id, f)
+
+    if view is None:
+        keep(bus.query(keys.pattern(workspace, "device.report"), timeout=timeout))
+        ask = [d for d in dict.fromkeys(devices) if d not in got]
+    else:
+        ask = [d for d in dict.fromkeys([*view.devices, *devices]) if view.report_visible(d)]
+    pending = set(ask)
+
+    def done(device: str) -> ReplyHandler:
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            keep(replies)
+            pending.discard(device)
+
+        return on_reply
+
+    for d in ask:  # at once, each to its own device
+        bus.request(keys.key(workspace, "device.report", device_id=d), None, done(d), timeout=timeout)
+    deadline = time.monotonic() + timeout + 0.5
+    while pending and time.monotonic() < deadline:
+        bus.inbox.drain(timeout=0.05)
+    return [got[d] for d in sorted(got)]
+
+
+def not_visible(view: DeviceView, nodes: Sequence[LiveNode], devices: Sequence[str]) -> dict[str, Any]:
+    """What the loopback of ``view``'s device cannot see of the workspace:
+    the devices whose nodes, the live nodes whose health, the devices whose
+    supervisor's report its rules keep away."""
+    every = sorted({*view.devices, *devices})
+    return {
+        "note": f"{NOT_VISIBLE}: {USE_TLS}",
+        "nodes": [d for d in every if not view.nodes_visible(d)],
+        "health": [f"{n.device}/{n.node}" for n in nodes if not n.visible],
+        "supervised": [d for d in every if not view.report_visible(d)],
+    }
 
 
 def _table(rows: Sequence[tuple[str, ...]]) -> None:
@@ -127,6 +260,8 @@ def _print_history(devs: list[DeviceReport]) -> None:
             state = n.state
             if n.state == "crash-looping":
                 state += f" ({n.quick_exits} quick exits in a row; last error: {n.last_error or '?'})"
+            elif n.state == "config-error":
+                state += f" (stopped, not restarted: exit code 2; last error: {n.last_error or '?'})"
             elif n.state == "restarting":
                 state += f" (in {n.restart_in_s:.1f} s)"
             print(
@@ -171,25 +306,36 @@ def status(workspace: str | None, settings: ZenohSettings | None, as_json: bool 
     s = client_settings(settings)
     bus = open_bus(workspace or "status", s)
     try:
+        view = router_view(bus)
+        if view is not None and workspace is None:
+            workspace = view.workspace  # a device's rules admit its own workspace only
+        elif view is not None and view.workspace != workspace:
+            view = None
         seen: dict[str, list[tuple[str, str]]] = {}
         if workspace is None:
             seen = live_workspaces(bus, wait)
             if len(seen) == 1:
                 workspace = next(iter(seen))
-        nodes = gather(bus, workspace, wait) if workspace is not None else []
-        devs = reports(bus, workspace, timeout=min(2.0, max(wait, 0.5))) if workspace is not None else []
+        nodes = gather(bus, workspace, wait, view) if workspace is not None else []
+        timeout = min(2.0, max(wait, 0.5))
+        live_devices = sorted({n.device for n in nodes})
+        devs = reports(bus, workspace, timeout, live_devices, view) if workspace is not None else []
     finally:
         bus.close()
     if workspace is None:
         return _workspaces(seen, s, as_json)
-    devices = sorted({n.device for n in nodes} | {d.device_id for d in devs})
+    devices = sorted({*live_devices, *(d.device_id for d in devs)})
+    hidden = not_visible(view, nodes, devices) if view is not None else None
     if as_json:
-        doc = {
+        doc: dict[str, Any] = {
             "workspace": workspace,
             "devices": devices,
             "nodes": [n.as_dict() for n in nodes],
             "supervised": [json.loads(to_json(d)) for d in devs],
         }
+        if view is not None:
+            doc["seen_from"] = {"device": view.device, "role": view.role, "relay": view.relay}
+            doc["not_visible"] = hidden
         print(json.dumps(doc, sort_keys=True))
         return 0
     print(f"workspace {workspace}: {len(devices)} device(s), {len(nodes)} node(s)")
@@ -200,11 +346,27 @@ def status(workspace: str | None, settings: ZenohSettings | None, as_json: bool 
             rej = sum(d["rejected"].values())
             err = sum(d["errors"].values())
             up = f"{d['uptime_s']:.0f}s" if d["uptime_s"] is not None else "-"
-            rows.append((n.device, n.node, d["kind"] or "?", n.incarnation, d["state"] or "?", up, str(rej), str(err)))
+            state = d["state"] or ("?" if n.visible else "not visible")
+            rows.append((n.device, n.node, d["kind"] or "?", n.incarnation, state, up, str(rej), str(err)))
         _table(rows)
     if devs:
         _print_history(devs)
+    if view is not None and hidden is not None:
+        _print_hidden(view, hidden)
     return 0
+
+
+def _print_hidden(view: DeviceView, hidden: dict[str, Any]) -> None:
+    """What the device's loopback cannot see, under the tables."""
+    what = [
+        ("the nodes of", hidden["nodes"]),
+        ("the health of", hidden["health"]),
+        ("the supervisor's report of", hidden["supervised"]),
+    ]
+    lines = [f"  {label} {', '.join(names)}" for label, names in what if names]
+    if lines:
+        print(f"\n{NOT_VISIBLE} (device {view.device}, role {view.role}, whose loopback this is; {USE_TLS}):")
+        print("\n".join(lines))
 
 
 def _workspaces(seen: dict[str, list[tuple[str, str]]], s: ZenohSettings, as_json: bool) -> int:
@@ -221,6 +383,26 @@ def _workspaces(seen: dict[str, list[tuple[str, str]]], s: ZenohSettings, as_jso
     for r in rows:
         print(f"  {r['workspace']}: {r['devices']} device(s), {r['nodes']} node(s)")
     return 0
+
+
+def _note_unseen(view: DeviceView, keyexpr: str) -> None:
+    """Say on stderr when ``keyexpr`` reaches beyond what the device's router sees."""
+    try:
+        if any(keys.includes(k, keyexpr) for k in view.sees):
+            return
+        part = [k for k in view.sees if keys.intersects(k, keyexpr)]
+    except Exception:  # a key expression the router refuses: the session says why
+        return
+    where = f"device {view.device}'s loopback (role {view.role})"
+    if not part:
+        print(f"note: nothing of {keyexpr} reaches {where}: {NOT_VISIBLE}; {USE_TLS}", file=sys.stderr, flush=True)
+        return
+    shown = ", ".join(part[:8]) + (f" and {len(part) - 8} more" if len(part) > 8 else "")
+    print(
+        f"note: of {keyexpr}, only {shown} reach {where}; the rest is {NOT_VISIBLE}; {USE_TLS}",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 class _Stopper:
@@ -275,6 +457,9 @@ def inspect(
 
     bus = open_bus("inspect", client_settings(settings))
     try:
+        view = router_view(bus)
+        if view is not None:
+            _note_unseen(view, keyexpr)
         with _Stopper() as stop:
             bus.subscribe_raw(keyexpr, on_sample)
             start = last = time.monotonic()

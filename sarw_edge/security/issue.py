@@ -5,9 +5,11 @@ one workspace and distinct devices, then in the output directory (the files'
 ``security.certs``, or ``--out``): makes the workspace CA unless it is there
 (``new_ca`` replaces it), issues a certificate per device (its role, and the
 hosts it is reached by) and the inspection certificate(s), writes the access
-policy computed from the files, a zenoh CLI config for inspection, and for
-each gateway a tokens file (``tokens-<device>.json``, owner-only): a random
-token per headset, kept across runs (``new_tokens`` replaces them).
+policy computed from the files, a zenoh CLI config for inspection (owner-only,
+the inspection certificate and key inside it: it works wherever it is copied),
+and for each gateway a tokens file (``tokens-<device>.json``, owner-only): a
+random token per headset, kept across runs (``new_tokens`` replaces them).
+None of these files holds a path.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ class Report:
         if self.policy is not None:
             lines.append(f"  access policy: {self.policy}")
         if self.cli_config is not None:
-            lines.append(f"  zenoh CLI config (inspection): {self.cli_config}")
+            lines.append(f"  zenoh CLI config (inspection, its certificates and key inside): {self.cli_config} (0600)")
         lines += [f"  headset tokens (give each headset its own): {p} (0600)" for p in self.tokens]
         lines.append("  copy to each device: ca.pem, policy.json and its own .pem/.key; keep ca.key off the devices")
         return "\n".join(lines)
@@ -72,7 +74,7 @@ def make_certs(
 ) -> Report:
     if not files:
         raise ConfigError("certs: expected at least one device file", field="files")
-    devs = [load_device(f) for f in files]
+    devs = [load_device(f, check_files=False) for f in files]  # it writes some of the files they name
     workspaces = {d.workspace for d in devs}
     if len(workspaces) != 1:
         raise ConfigError(f"certs: expected device files of one workspace, got {sorted(workspaces)}", field="workspace")

@@ -75,7 +75,8 @@ ROLES: dict[str, Ceiling] = {
             "game.events": ANY,
         },
         Action.SUBSCRIBE: _ALL_SUBSCRIBE,
-        Action.QUERY: {"coord.snapshot": ANY, "model": ANY, "game.state": ANY},
+        # coord.reset: the referee between two games, on the coordinator's device only
+        Action.QUERY: {"coord.snapshot": ANY, "coord.reset": ANY, "model": ANY, "game.state": ANY},
         Action.ANSWER: {"coord.*": ANY, "model": ANY, "game.state": ANY},
         Action.TOKEN: {"coord.epoch": ANY},
         Action.WATCH: {"live": ANY, "coord.epoch": ANY},
@@ -351,7 +352,17 @@ def _rule(rid: str, messages: list[str], flows: list[str], key_exprs: list[str])
 
 
 def access_control(policy: Policy, local: str, local_interfaces: tuple[str, ...] = ("lo",)) -> dict[str, Any]:
-    """Zenoh's ``access_control`` section for the router of device ``local``."""
+    """Zenoh's ``access_control`` section for the router of device ``local``.
+
+    Besides what the device's rules allow, a process on its loopback (the
+    device's nodes, ``status``, ``inspect``) may ask the device itself: its
+    supervisor's report (``device/<local>/report``) and its own nodes'
+    presence, which only the device answers, on its host; and the router's
+    own entry of the admin space (``@/<zid>/router``, where
+    :mod:`sarw_edge.security.profile` puts what the device may see), which
+    no rule of a link lets in or out. Across hosts nothing changes: a link
+    of another device matches its own subject only, and another device's
+    router drops such a query from this one (its rules do not allow it)."""
     if local not in policy.devices:
         raise SecurityError(
             f"device {local!r} is not in the workspace policy (devices: {', '.join(sorted(policy.devices))}): "
@@ -379,12 +390,24 @@ def access_control(policy: Policy, local: str, local_interfaces: tuple[str, ...]
     rules.append(
         _rule("local.egress", [*_DECLARATIONS, "put", "delete", "query", "reply", "liveliness_token"], ["egress"], [ws])
     )
+    # what the device answers for itself on this host (``sarw-edge status``)
+    itself = [
+        keys.key(policy.workspace, "device.report", device_id=local),
+        keys.pattern(policy.workspace, "presence", device_id=local),
+    ]
     for action, messages, flow in _FLOWS:
         ks = own.rules.get(action, [])
+        if action == Action.QUERY and flow == "ingress":
+            ks = minimal([*ks, *itself])
         if ks and flow == "ingress":
             rid = f"local.{action.value}"
             rules.append(_rule(rid, messages, ["ingress"], ks))
             local_ids.append(rid)
+    # the router's own admin space entry (``profile.ADMIN_ROUTER``), asked and answered on loopback only
+    admin = "@/*/router"
+    rules.append(_rule("local.admin.ask", ["query"], ["ingress"], [admin]))
+    rules.append(_rule("local.admin.answer", ["reply"], ["egress"], [admin]))
+    local_ids += ["local.admin.ask", "local.admin.answer"]
     subjects.append({"id": "local", "interfaces": list(local_interfaces)})
     policies.append({"id": "local", "rules": local_ids, "subjects": ["local"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}

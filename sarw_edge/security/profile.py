@@ -8,33 +8,59 @@ returns ``KEY:VALUE`` settings for :class:`~sarw_edge.bus.zenoh_bus.ZenohSetting
 :func:`tool_cfg` is the same for ``status``, ``inspect`` and node processes
 joining a device from another host with a certificate of their own (the
 inspection one by default).
+
+A router with access rules also says, on its loopback only, what its rules
+let it see (:func:`device_view`): the view is the ``sarw`` entry of the
+router's metadata, read from its admin space entry :data:`ADMIN_ROUTER`
+(enabled read-only; the access rules let no other host ask it), so
+``status`` and ``inspect`` on the device can tell a node they cannot see
+from one that is silent. The router's ``metadata`` is sarw-edge's then.
+
+:func:`zenoh_cli_config` holds the certificates and the key themselves
+(base64 of the PEM files), no path: the file works wherever it is copied,
+and is written readable by its owner only.
 """
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 from pathlib import Path
 from typing import Any
 
 from sarw_edge.errors import SecurityError
-from sarw_edge.security.certs import INSPECT, CertDir, verify
-from sarw_edge.security.policy import Policy, access_control, device_rules
+from sarw_edge.node.uses import Action
+from sarw_edge.security.certs import INSPECT, CertDir, verify, write_private
+from sarw_edge.security.policy import INSPECT as INSPECT_ROLE
+from sarw_edge.security.policy import Policy, access_control, device_rules, minimal
+
+#: the router's own admin space entry, whose ``metadata`` holds the device's view
+ADMIN_ROUTER = "@/*/router"
+#: the entry of the router's metadata that holds it
+VIEW_KEY = "sarw"
 
 
 def _cfg(key: str, value: Any) -> str:
     return f"{key}:{json.dumps(value)}"
 
 
-def tls_section(certs: CertDir, name: str) -> dict[str, Any]:
-    """``transport/link/tls`` for the identity ``name`` of ``certs``."""
-    cert, key = str(certs.cert(name).resolve()), str(certs.key(name).resolve())
+def tls_section(certs: CertDir, name: str, embed: bool = False) -> dict[str, Any]:
+    """``transport/link/tls`` for the identity ``name`` of ``certs``: the
+    files' paths, or with ``embed`` their contents (base64 of the PEM text)."""
+    files = {"root_ca_certificate": certs.ca_cert}
+    for side in ("listen", "connect"):
+        files[f"{side}_certificate"] = certs.cert(name)
+        files[f"{side}_private_key"] = certs.key(name)
+    if embed:
+        try:
+            got = {f"{k}_base64": base64.b64encode(p.read_bytes()).decode() for k, p in files.items()}
+        except OSError as err:
+            raise SecurityError(f"{err.filename}: cannot read: {err.strerror}") from None
+    else:
+        got = {k: str(p.resolve()) for k, p in files.items()}
     return {
-        "root_ca_certificate": str(certs.ca_cert.resolve()),
-        "listen_certificate": cert,
-        "listen_private_key": key,
-        "connect_certificate": cert,
-        "connect_private_key": key,
+        **got,
         "enable_mtls": True,
         "verify_name_on_connect": True,
         "close_link_on_expiration": True,
@@ -84,8 +110,61 @@ def device_cfg(dev: Any) -> tuple[str, ...]:
                 f"{certs.policy}: the rules of device {dev.device!r} differ from its device file {dev.path} "
                 f"(re-run sarw-edge certs with every device file, then copy {certs.policy} to every device)"
             )
-        out.append(_cfg("access_control", access_control(policy, dev.device)))
+        acl = access_control(policy, dev.device)
+        out.append(_cfg("access_control", acl))
+        out += view_cfg(policy, dev.device, acl)
     return tuple(out)
+
+
+def view_cfg(policy: Policy, local: str, acl: dict[str, Any] | None = None) -> tuple[str, ...]:
+    """Settings that put the view of device ``local`` (:func:`device_view`)
+    in its router's metadata and open the admin space read-only, for
+    ``status`` and ``inspect`` on its loopback (the only subject of the
+    rules ``acl`` that may ask it)."""
+    return (
+        _cfg("adminspace", {"enabled": True, "permissions": {"read": True, "write": False}}),
+        _cfg("metadata", {VIEW_KEY: device_view(policy, local, acl)}),
+    )
+
+
+def _local_asks(acl: dict[str, Any]) -> list[str]:
+    """The workspace keys a process on loopback may ask, by the ``local`` policy of ``acl``."""
+    ids = {rid for p in acl["policies"] if p["id"] == "local" for rid in p["rules"]}
+    return minimal(
+        k
+        for r in acl["rules"]
+        if r["id"] in ids and "query" in r["messages"] and "ingress" in r["flows"]
+        for k in r["key_exprs"]
+        if not k.startswith("@")
+    )
+
+
+def device_view(policy: Policy, local: str, acl: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What a process on the loopback of device ``local`` can see through its
+    router, by the rules: ``sees``, the keys whose puts reach the router (its
+    own nodes' and, from other devices, what it subscribes, or for a relay
+    what each device publishes); ``watches``, the liveliness tokens; ``asks``,
+    the keys it may query (what the device's nodes may, its supervisor's
+    report, its nodes' presence); ``devices``, every device of the policy."""
+    own = policy.devices[local]
+    others = [dr for name, dr in sorted(policy.devices.items()) if name != local]
+    if own.relay:  # every device's link comes in here, with what that device may send
+        puts = [k for dr in others for k in dr.rules.get(Action.PUBLISH, [])]
+        tokens = [k for dr in others for k in dr.rules.get(Action.TOKEN, [])]
+    else:  # the relay sends it what it subscribes and watches
+        puts = list(own.rules.get(Action.SUBSCRIBE, []))
+        tokens = list(own.rules.get(Action.WATCH, []))
+    acl = acl if acl is not None else access_control(policy, local)
+    return {
+        "workspace": policy.workspace,
+        "device": local,
+        "role": own.role,
+        "relay": own.relay,
+        "devices": sorted(name for name, dr in policy.devices.items() if dr.role != INSPECT_ROLE),
+        "sees": minimal([*own.rules.get(Action.PUBLISH, []), *puts]),
+        "watches": minimal([*own.rules.get(Action.TOKEN, []), *tokens]),
+        "asks": _local_asks(acl),
+    }
 
 
 def tool_cfg(certs_dir: str | os.PathLike[str], name: str = INSPECT) -> tuple[str, ...]:
@@ -96,16 +175,18 @@ def tool_cfg(certs_dir: str | os.PathLike[str], name: str = INSPECT) -> tuple[st
 
 
 def zenoh_cli_config(certs: CertDir, name: str = INSPECT) -> str:
-    """A JSON5 config for the zenoh CLI (``zenoh --config FILE``) as ``name``."""
+    """A JSON5 config for the zenoh CLI (``zenoh --config FILE``) as ``name``,
+    holding the CA's and ``name``'s certificates and key (no paths)."""
     conf = {
         "mode": "client",
         "scouting": {"multicast": {"enabled": False}},
-        "transport": {"link": {"tls": tls_section(certs, name)}},
+        "transport": {"link": {"tls": tls_section(certs, name, embed=True)}},
     }
     return json.dumps(conf, indent=2) + "\n"
 
 
 def write_zenoh_cli_config(certs: CertDir, name: str = INSPECT) -> Path:
+    """``<name>.json5`` in ``certs``, readable by its owner only (it holds the key)."""
     path = certs.path / f"{name}.json5"
-    path.write_text(zenoh_cli_config(certs, name))
+    write_private(path, zenoh_cli_config(certs, name).encode())
     return path

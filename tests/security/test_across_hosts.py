@@ -11,6 +11,8 @@ running devices."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -24,7 +26,7 @@ from sarw_edge.workspace.files import load_scenario
 from tests.security.forge import HUGE
 from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, ENDPOINTS, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
 from tests.support import netns
-from tests.support.procs import process_log
+from tests.support.procs import REPO, process_log
 
 why_not = netns.available()
 pytestmark = pytest.mark.skipif(why_not is not None, reason=f"no network namespaces here: {why_not}")
@@ -110,6 +112,53 @@ def test_only_routers_listen_beyond_loopback(the_lab: Lab) -> None:
     coordinator's TLS endpoint and the gateway's rosbridge server."""
     beyond = {h: {a for a in listeners(the_lab, h) if not a.startswith("127.")} for h in ("coord", "robot", "gw")}
     assert beyond == {"coord": {"192.0.2.1:7447"}, "robot": set(), "gw": {"192.0.2.3:9090"}}
+
+
+#: each host's device
+DEVICES = {"coord": "coordinator", "robot": "robot1", "gw": "hololens-gw"}
+
+
+def test_status_on_each_devices_loopback_shows_what_its_rules_let_it_see(the_lab: Lab) -> None:
+    """``sarw-edge status --json -w lab`` on each device's own loopback, all at
+    once: its supervisor's report, health for every node whose health its
+    rules let its router receive, and for the others none (null, named under
+    ``not_visible``), never a false one. The coordinator, the relay, sees every
+    node's health; the robot every device's nodes but only its own health; the
+    gateway only its own nodes."""
+    lb = the_lab
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+
+    def start(host: str, *args: str) -> subprocess.Popen[str]:
+        argv = lb.hosts.cmd(host, sarw(*args, "--connect", ENDPOINTS[host]))
+        return subprocess.Popen(argv, cwd=lb.tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    files = {h: {n["id"] for n in yaml.safe_load(lb.files[h].read_text())["nodes"]} for h in DEVICES}
+    started = lambda: all(  # noqa: E731
+        f" {DEVICES[h]}/{n} incarnation " in lb.log(h) for h, ids in files.items() for n in ids
+    )
+    assert wait(started, 60), lb.logs()  # (run alone, the lab has only just started)
+    procs = {h: start(h, "status", "--json", "-w", "lab") for h in DEVICES}
+    out = {h: p.communicate(timeout=60) for h, p in procs.items()}
+    docs = {h: json.loads(o) for h, (o, _e) in out.items()}
+    for host, dev in DEVICES.items():
+        doc = docs[host]
+        assert [s["device_id"] for s in doc["supervised"]] == [dev], out[host]
+        assert doc["seen_from"]["device"] == dev
+        assert {n["node_id"] for n in doc["supervised"][0]["nodes"]} == files[host]
+        # its live nodes are its running ones (the referee finishes with the game), each with its health
+        running = {n["node_id"] for n in doc["supervised"][0]["nodes"] if n["state"] == "running"}
+        assert running and {n["node"] for n in doc["nodes"] if n["device"] == dev} == running
+        assert [n["health"] for n in doc["nodes"] if n["device"] == dev] == [True] * len(running)
+        assert not [n for n in doc["nodes"] if n["health"] is False], doc["nodes"]
+        unseen = sorted(f"{n['device']}/{n['node']}" for n in doc["nodes"] if n["health"] is None)
+        assert unseen == doc["not_visible"]["health"]
+        assert doc["not_visible"]["supervised"] == sorted(set(DEVICES.values()) - {dev})
+    every = {(n["device"], n["node"]) for n in docs["coord"]["nodes"]}
+    assert {d for d, _n in every} == set(DEVICES.values())
+    assert docs["coord"]["not_visible"]["health"] == []
+    assert {(n["device"], n["node"]) for n in docs["robot"]["nodes"]} == every
+    assert docs["robot"]["not_visible"]["health"] == sorted(f"{d}/{n}" for d, n in every if d != "robot1")
+    assert docs["gw"]["not_visible"]["nodes"] == ["coordinator", "robot1"]
 
 
 def intruder_file(lb: Lab) -> Path:

@@ -24,13 +24,13 @@ LAB = REPO / "deploy" / "lab"
 def lab_policy() -> Policy:
     p = Policy("lab")
     for f in ("coordinator", "robot", "gateway"):
-        dr = device_rules(load_device(LAB / f"{f}.yaml"))
+        dr = device_rules(load_device(LAB / f"{f}.yaml", check_files=False))
         p.devices[dr.device] = dr
     return p
 
 
 def test_rules_are_minimal_and_include_what_every_node_needs() -> None:
-    dr = device_rules(load_device(LAB / "robot.yaml"))
+    dr = device_rules(load_device(LAB / "robot.yaml", check_files=False))
     pub = dr.rules[Action.PUBLISH]
     assert "sarw/lab/robot/robot1/cmd" in pub and "sarw/lab/health/robot1/agent" in pub
     assert not any("/robot/*/" in k for k in pub)  # a robot publishes its own robot's keys only
@@ -51,11 +51,11 @@ def test_a_role_refuses_streams_it_does_not_have() -> None:
 
 
 def test_hand_overs_are_bound_to_the_devices_own_agents() -> None:
-    robot = device_rules(load_device(LAB / "robot.yaml")).rules[Action.QUERY]
+    robot = device_rules(load_device(LAB / "robot.yaml", check_files=False)).rules[Action.QUERY]
     # the robot agent hands over (offers) and never takes: the rules allow what it declares
     assert "sarw/lab/coord/offer/*/robot1" in robot and not any("/coord/accept/" in k for k in robot)
     assert not any(k.startswith("sarw/lab/coord/offer/") and not k.endswith("/robot1") for k in robot)
-    gateway = device_rules(load_device(LAB / "gateway.yaml")).rules[Action.QUERY]
+    gateway = device_rules(load_device(LAB / "gateway.yaml", check_files=False)).rules[Action.QUERY]
     assert {"sarw/lab/coord/accept/*/alice", "sarw/lab/coord/accept/*/bob"} <= set(gateway)
     assert not any(k.startswith("sarw/lab/coord/accept/") and k.endswith("/robot1") for k in gateway)
     with pytest.raises(ConfigError, match="own agent_id"):
