@@ -4,7 +4,9 @@ roslibpy and roslibjs clients.
 Layers, from the wire inwards::
 
     server.py    WebSocketServer: websockets' asyncio server on its own thread
-                 (auth, TLS, pings, size limit); InlineRunner: no sockets
+                 (auth, TLS, pings, size limit, plain HTTP); InlineRunner: no sockets
+    web.py       HTTP routing, sans I/O: the headset app, config.json,
+                 models by hash (GlbCache); glb.py: a stored model as GLB
     payload.py   payloads <-> JSON objects (text or binary frames, CBOR),
                  ASCII-only JSON out, fragments
     ops.py       the rosbridge ops as typed values, parsed strictly
@@ -24,6 +26,7 @@ and, on the bus (the node's helpers):
     passthrough.py      unmapped topics between gateways (RosMessage)
     remote_services.py  services clients advertise, between gateways
     workspace_services.py  /sarw/claim, release, list, spawn_hologram, remove_hologram
+    offers.py           hand-overs offered to the headsets' humans (/<id>/offers)
 
 The node that wires them to the workspace is :mod:`sarw_edge.kinds.gateway`
 (``kind: gateway``); ``deploy/gateway.yaml`` is a device file with it. Between

@@ -33,6 +33,9 @@ camera     in    sensor_msgs/CompressedImage -> ``human.camera``
 events     out   std_msgs/String: the game's events as text
 refusals   out   std_msgs/String: JSON ``{"hologram_id", "owner", "reason"}``
                  of each of this human's moves or claims refused
+offers     out   std_msgs/String: JSON ``{"hologram_id", "from_agent",
+                 "offered"}``: a hand-over offered to this human (true), or
+                 the offer's end: withdrawn, taken, the holder's lease ended
 =========  ====  ==========================================================
 
 A mapped topic takes only its role's types: advertising it with another is
@@ -71,6 +74,7 @@ class Role(StrEnum):
     CAMERA = "camera"
     EVENTS = "events"
     REFUSALS = "refusals"
+    OFFERS = "offers"
 
 
 #: roles whose topics carry what headsets send
@@ -85,6 +89,7 @@ ROLE_TYPES: dict[Role, tuple[str, ...]] = {
     Role.CAMERA: (COMPRESSED_IMAGE,),
     Role.EVENTS: (STRING,),
     Role.REFUSALS: (STRING,),
+    Role.OFFERS: (STRING,),
 }
 
 
@@ -121,6 +126,7 @@ DEFAULT_ROUTES: tuple[RouteParams, ...] = (
     RouteParams("/{human_id}/camera/compressed", Role.CAMERA, COMPRESSED_IMAGE),
     RouteParams("/{human_id}/events", Role.EVENTS, STRING),
     RouteParams("/{human_id}/refusals", Role.REFUSALS, STRING),
+    RouteParams("/{human_id}/offers", Role.OFFERS, STRING),
 )
 
 
@@ -252,7 +258,7 @@ class Mapping:
         h, types = r.human_id, ROLE_TYPES[r.role] if r.role in _IN_ROLES else ()
         if r.role is Role.HOLOGRAMS:
             return TopicRule(relay_local=False, external=True, human=h, types=types, type=r.type)
-        if r.role in (Role.EVENTS, Role.REFUSALS):
+        if r.role in (Role.EVENTS, Role.REFUSALS, Role.OFFERS):
             return TopicRule(relay_local=True, external=False, human=h, types=(STRING,), type=STRING)
         return TopicRule(relay_local=True, external=True, human=h, types=types, type=r.type)
 

@@ -11,15 +11,17 @@ start refuses a missing one (:func:`check_files`)."""
 from __future__ import annotations
 
 import json
+import re
 import ssl
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sarw_edge.errors import ConfigError
+from sarw_edge.errors import ConfigError, KeyExprError
 from sarw_edge.gateway.mapping import HeadsetParams, Mapping, RouteParams
 from sarw_edge.gateway.payload import MAX_DEPTH
-from sarw_edge.params import check_file, file_param
+from sarw_edge.params import check_file, check_folder, file_param
 from sarw_edge.protocol.codec import DEFAULT_LIMITS
+from sarw_edge.protocol.keys import check_id
 
 
 def read_tokens_file(path: str) -> dict[str, str]:
@@ -74,6 +76,14 @@ def _check_tokens_file(value: str, p: GatewayParams) -> None:
 def _check_tls_cert(value: str, p: GatewayParams) -> None:
     if value:
         check_certificate(value)
+
+
+def _check_app_dir(value: str, p: GatewayParams) -> None:
+    if value:
+        check_folder(value, "app_dir")
+
+
+_COLOUR = re.compile(r"^#[0-9a-fA-F]{6}$")
 
 
 def _check_tls_key(value: str, p: GatewayParams) -> None:
@@ -151,6 +161,17 @@ class GatewayParams:
     #: a TFMessage hologram route sends the whole table with every change (the
     #: old way); off: the changed transforms, and the table at each keepalive
     tf_full_table: bool = False
+    #: the headset app's folder, served at ``/`` and ``/app/`` ("": the one in
+    #: the package, ``sarw_edge/data/headset_app/``)
+    app_dir: str = file_param("", _check_app_dir)
+    #: how close (m) a human must be to grab a hologram, for the app (``config.json``)
+    reach_m: float = 1.0
+    #: agent id -> ``#rrggbb``, for the app (``config.json``)
+    colours: dict[str, str] = field(default_factory=dict)
+    #: ``GET /models/<hash>.glb`` waits this long for the coordinator (then 504)
+    model_timeout_s: float = 5.0
+    #: GLB bytes of models the gateway keeps in memory, all together
+    model_cache_bytes: int = 64 * 1024 * 1024
 
     def __post_init__(self) -> None:
         # checked when the device file is loaded (``sarw-edge check``), not at start
@@ -191,6 +212,23 @@ class GatewayParams:
             raise ConfigError(
                 f"params.write_timeout_s: expected >= 0 (0: never), got {self.write_timeout_s}",
                 field="params.write_timeout_s",
+            )
+        if not self.reach_m > 0:
+            raise ConfigError(f"params.reach_m: expected > 0, got {self.reach_m}", field="params.reach_m")
+        for agent, colour in self.colours.items():
+            try:
+                check_id(agent, "agent_id")
+            except KeyExprError as err:
+                raise ConfigError(f"params.colours: {err}", field="params.colours") from None
+            if not _COLOUR.match(colour):
+                raise ConfigError(
+                    f"params.colours.{agent}: expected #rrggbb, got {colour!r}", field=f"params.colours.{agent}"
+                )
+        if not self.model_timeout_s > 0 or self.model_cache_bytes < 0:
+            raise ConfigError(
+                "params.model_timeout_s, model_cache_bytes: expected > 0 and >= 0, got "
+                f"{self.model_timeout_s}, {self.model_cache_bytes}",
+                field="params.model_timeout_s",
             )
         if self.release_after_s <= 0 or self.tick_hz <= 0:
             raise ConfigError("params.release_after_s, tick_hz: expected > 0", field="params.release_after_s")

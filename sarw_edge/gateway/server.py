@@ -24,18 +24,30 @@ and closes a connection whose pong does not come within ``ping_timeout_s``
 naming the sizes. A connection is bound as ROS 1 unless its URL asks for ROS 2
 (``ws://host:9090/?time=ros2``) or its headset's token does (``time: ros2``).
 
+HTTP on the same port: a request without ``Upgrade: websocket`` is
+answered by the :class:`~sarw_edge.gateway.web.Site` (the headset app,
+``config.json``, models as GLB). A model comes from the bus: the server
+asks ``fetch_model(hash, done)`` (on the loop thread; the node queries and
+calls ``done`` with the :class:`~sarw_edge.protocol.frames.ModelBlob`, or
+``None``, from its own thread), awaits it for ``model_timeout_s`` (then 504;
+one query per hash however many requests wait for it), turns it into GLB
+off the loop (:mod:`~sarw_edge.gateway.glb`) and keeps it in a
+:class:`~sarw_edge.gateway.web.GlbCache` of ``model_cache_bytes``.
+
 Security: an optional set of tokens, taken from
 the URL query (``?token=...``) or an ``Authorization: Bearer`` header
 (anything else gets HTTP 401; an address that keeps failing gets 429 for a
 while, see :mod:`~sarw_edge.gateway.throttle`; tokens never reach a log
-line), and TLS when a certificate and key are given.
+line), and TLS when a certificate and key are given. The WebSocket needs a
+token, HTTP's ``config.json`` and models too (the same throttle), the app's
+page and static files do not.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import hmac
+import email.utils
 import logging
 import ssl
 import threading
@@ -47,16 +59,22 @@ from http import HTTPStatus
 from typing import Any
 
 from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
-from sarw_edge.errors import ConfigError, GatewayError
+from sarw_edge.errors import ConfigError, GatewayError, ModelError
+from sarw_edge.gateway.glb import as_glb
 from sarw_edge.gateway.hub import Event, Hub, HubCall
 from sarw_edge.gateway.rosmsg import TimeStyle
 from sarw_edge.gateway.session import ClientSession
 from sarw_edge.gateway.throttle import AuthThrottle, install_redaction
+from sarw_edge.gateway.web import Answer, Auth, GlbCache, HttpRequest, NeedModel, Site, matching_token
+from sarw_edge.protocol.frames import ModelBlob
 
 EventSink = Callable[[list[Event]], None]
+#: ``fetch_model(hash, done)``: ask the bus for a model; ``done(blob or None)`` from any thread
+ModelFetcher = Callable[[str, Callable[[ModelBlob | None], None]], None]
 
 log = logging.getLogger("sarw_edge.gateway")
 
@@ -87,20 +105,10 @@ class ServerConfig:
     #: a client's message that comes within this long of the last flush waits
     #: for the end of the loop's turn and goes with the others (0: never waits)
     coalesce_s: float = 0.0005
-
-
-def matching_token(path: str, authorization: str | None, tokens: tuple[str, ...]) -> str | None:
-    """The one of ``tokens`` that the URL query's ``token`` or a Bearer header
-    holds (compared in constant time), or ``None``."""
-    given: list[str] = urllib.parse.parse_qs(urllib.parse.urlsplit(path).query).get("token", [])
-    if authorization and authorization.lower().startswith("bearer "):
-        given.append(authorization[7:].strip())
-    found = None
-    for t in tokens:
-        for g in given:
-            if hmac.compare_digest(g.encode(), t.encode()):
-                found = t
-    return found
+    #: how long ``GET /models/<hash>.glb`` waits for the bus (then 504)
+    model_timeout_s: float = 5.0
+    #: GLB bytes of models kept in memory, all together
+    model_cache_bytes: int = 64 * 1024 * 1024
 
 
 def binding_of(path: str) -> TimeStyle:
@@ -177,14 +185,43 @@ class _Conn:
         self.sending_since: float | None = None
 
 
-class WebSocketServer:
-    """The hub behind a WebSocket server on its own thread and event loop."""
+def _is_upgrade(request: Request) -> bool:
+    return any(t.strip().lower() == "websocket" for v in request.headers.get_all("Upgrade") for t in v.split(","))
 
-    def __init__(self, hub: Hub, config: ServerConfig, clock: Callable[[], float], on_events: EventSink) -> None:
+
+@dataclass(frozen=True)
+class _Fetched:
+    """What became of a model's fetch: its GLB bytes, none (unknown), or why not."""
+
+    glb: bytes | None
+    error: str = ""
+
+
+class WebSocketServer:
+    """The hub behind a WebSocket server on its own thread and event loop;
+    plain HTTP requests answered by ``site`` (models through ``fetch_model``;
+    none given: every model is unknown)."""
+
+    def __init__(
+        self,
+        hub: Hub,
+        config: ServerConfig,
+        clock: Callable[[], float],
+        on_events: EventSink,
+        site: Site | None = None,
+        fetch_model: ModelFetcher | None = None,
+    ) -> None:
         self.hub = hub
         self.config = config
         self.clock = clock
         self.on_events = on_events
+        self.site = site or Site("", tokens=config.tokens, token_humans=config.token_humans)
+        self.fetch_model = fetch_model
+        self.models = GlbCache(config.model_cache_bytes)
+        self._fetching: dict[str, asyncio.Future[_Fetched]] = {}
+        self.http_requests = 0
+        self.model_fetches = 0
+        self.model_timeouts = 0
         self.loop: asyncio.AbstractEventLoop | None = None
         self.port = config.port
         self._thread: threading.Thread | None = None
@@ -204,6 +241,7 @@ class WebSocketServer:
         #: connections closed because their client fell behind
         self.behind_closed = 0
         self._closing: set[asyncio.Future[None]] = set()
+        self._converting: set[asyncio.Future[None]] = set()
 
     # ------------------------------------------------------------------ node thread
 
@@ -261,7 +299,7 @@ class WebSocketServer:
             cfg.host,
             cfg.port,
             ssl=ctx,
-            process_request=self._process_request if cfg.tokens else None,
+            process_request=self._process_request,
             compression="deflate" if cfg.compression else None,
             ping_interval=cfg.ping_interval_s or None,
             ping_timeout=cfg.ping_timeout_s or None,
@@ -284,22 +322,125 @@ class WebSocketServer:
                 conn.client.close(now)
             self._flush()
 
-    def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+    def _peer(self, connection: ServerConnection) -> str:
+        peer = connection.remote_address
+        return str(peer[0]) if isinstance(peer, tuple) and peer else str(peer)
+
+    async def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        if not _is_upgrade(request):
+            return await self._http(connection, request)
+        if not self.config.tokens:
+            return None
         # throttled per source address, logged once per address and window,
         # the token never logged (throttle.py)
-        peer = connection.remote_address
-        addr = str(peer[0]) if isinstance(peer, tuple) and peer else str(peer)
+        addr = self._peer(connection)
         now = self.clock()
         if self.throttle.blocked(addr, now):
             return connection.respond(HTTPStatus.TOO_MANY_REQUESTS, "too many failed attempts: try again later\n")
         if token_ok(request.path, request.headers.get("Authorization"), self.config.tokens):
             self.throttle.succeeded(addr)
             return None
+        self._refused(addr, now)
+        return connection.respond(HTTPStatus.UNAUTHORIZED, "missing or wrong token\n")
+
+    def _refused(self, addr: str, now: float) -> None:
         self.refused += 1
         line = self.throttle.failed(addr, now)
         if line:
             log.warning("refused connections: %s: missing or wrong token", line)
-        return connection.respond(HTTPStatus.UNAUTHORIZED, "missing or wrong token\n")
+
+    # ------------------------------------------------------------------ HTTP
+
+    async def _http(self, connection: ServerConnection, request: Request) -> Response:
+        """A plain HTTP request: the site's answer (the token check under the
+        WebSocket's throttle), a model fetched from the bus first if needed."""
+        self.http_requests += 1
+        req = HttpRequest(
+            getattr(request, "method", "GET"),  # a Request without one parsed a GET
+            request.path,
+            request.headers.get("Authorization"),
+            request.headers.get("If-None-Match"),
+        )
+        out = self.site.route(req)
+        if out.auth is not Auth.OPEN:
+            addr = self._peer(connection)
+            now = self.clock()
+            if self.throttle.blocked(addr, now):
+                return connection.respond(HTTPStatus.TOO_MANY_REQUESTS, "too many failed attempts: try again later\n")
+            if out.auth is Auth.FAILED:
+                self._refused(addr, now)
+            else:
+                self.throttle.succeeded(addr)
+        if isinstance(out, NeedModel):
+            out = await self._model_answer(out)
+        return self._response(out)
+
+    @staticmethod
+    def _response(a: Answer) -> Response:
+        status = HTTPStatus(a.status)
+        headers = Headers([("Date", email.utils.formatdate(usegmt=True)), ("Connection", "close"), *a.headers])
+        return Response(status.value, status.phrase, headers, a.body)
+
+    async def _model_answer(self, need: NeedModel) -> Answer:
+        h = need.model_hash
+        glb = self.models.get(h)
+        if glb is not None:
+            return self.site.model(need, glb)
+        fut = self._fetching.get(h)
+        if fut is None:
+            fut = self._fetch(h)
+        try:
+            got = await asyncio.wait_for(asyncio.shield(fut), self.config.model_timeout_s)
+        except TimeoutError:
+            self.model_timeouts += 1
+            return self.site.model_timeout(need)
+        if got.error:
+            return self.site.model_unusable(need, got.error)
+        return self.site.model(need, got.glb)
+
+    def _fetch(self, model_hash: str) -> asyncio.Future[_Fetched]:
+        """Ask the node for a model (once per hash while it is under way); the
+        future completes, on the loop, with the GLB bytes (cached) or why not."""
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[_Fetched] = loop.create_future()
+        self._fetching[model_hash] = fut
+        self.model_fetches += 1
+
+        def came(blob: ModelBlob | None) -> None:  # any thread
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                loop.call_soon_threadsafe(self._came, model_hash, fut, blob)
+
+        if self.fetch_model is None:
+            came(None)
+        else:
+            self.fetch_model(model_hash, came)
+        return fut
+
+    def _came(self, model_hash: str, fut: asyncio.Future[_Fetched], blob: ModelBlob | None) -> None:
+        if blob is None:
+            self._settle(model_hash, fut, _Fetched(None))
+            return
+        task = asyncio.ensure_future(self._convert(model_hash, fut, blob))
+        self._converting.add(task)  # kept until done (the loop holds tasks weakly)
+        task.add_done_callback(self._converting.discard)
+
+    async def _convert(self, model_hash: str, fut: asyncio.Future[_Fetched], blob: ModelBlob) -> None:
+        """Check and convert off the loop (hashing and meshes take milliseconds)."""
+        loop = asyncio.get_running_loop()
+        try:
+            glb = await loop.run_in_executor(None, as_glb, model_hash, blob.format, blob.data)
+        except ModelError as err:
+            log.warning("model %s: not served: %s", model_hash[:12], err)
+            self._settle(model_hash, fut, _Fetched(None, str(err)))
+            return
+        self.models.put(model_hash, glb)
+        self._settle(model_hash, fut, _Fetched(glb))
+
+    def _settle(self, model_hash: str, fut: asyncio.Future[_Fetched], got: _Fetched) -> None:
+        if self._fetching.get(model_hash) is fut:
+            del self._fetching[model_hash]
+        if not fut.done():
+            fut.set_result(got)
 
     def _call(self, fn: HubCall) -> None:
         try:
@@ -444,4 +585,9 @@ class WebSocketServer:
             "auth_throttled": self.throttle.throttled,
             "write_timeouts": self.write_timeouts,
             "behind_closed": self.behind_closed,
+            "http_requests": self.http_requests,
+            "model_fetches": self.model_fetches,
+            "model_timeouts": self.model_timeouts,
+            "models_cached": len(self.models),
+            "models_cached_bytes": self.models.bytes,
         }

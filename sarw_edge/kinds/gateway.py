@@ -25,7 +25,13 @@ What flows (see :mod:`sarw_edge.gateway.mapping` for the device file):
   (and rosapi's ``topics``, ``topic_type``, ``services``, ``get_time``);
 * services clients advertise (``advertise_service``) -> a queryable on
   ``sarw/<ws>/ros_srv/<service>``, and calls of services no client here
-  provides -> a query there (:mod:`sarw_edge.gateway.remote_services`).
+  provides -> a query there (:mod:`sarw_edge.gateway.remote_services`);
+* hand-overs offered to a headset's human (``coord.ownership``) ->
+  ``/<human_id>/offers`` (:mod:`sarw_edge.gateway.offers`);
+* HTTP on the same port (:mod:`sarw_edge.gateway.web`): the headset app
+  (``app_dir``, else the package's), ``/app/config.json``, and
+  ``/models/<hash>.glb`` from the coordinator's store (a ``model`` query,
+  asked on the node thread, awaited on the server's loop).
 
 Security: ``tokens`` (any human) and each headset's own ``token`` (its
 connection may publish on that human's topics only) from the URL query or a
@@ -47,6 +53,8 @@ from __future__ import annotations
 import sys
 import threading
 from collections import deque
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any, assert_never
 
 from sarw_edge.bus.base import Handle
@@ -69,6 +77,7 @@ from sarw_edge.gateway.hub import (
     ServiceUnadvertised,
 )
 from sarw_edge.gateway.mapping import Bound, HeadsetParams, Mapping, Role, Route
+from sarw_edge.gateway.offers import OfferBook, OfferNote
 from sarw_edge.gateway.ops import canonical_type
 from sarw_edge.gateway.params import GatewayParams, check_files, headset_tokens
 from sarw_edge.gateway.passthrough import PassThrough
@@ -76,6 +85,7 @@ from sarw_edge.gateway.payload import dumps
 from sarw_edge.gateway.remote_services import ServiceRelay
 from sarw_edge.gateway.rosmsg import StampedPose
 from sarw_edge.gateway.server import InlineRunner, ServerConfig, WebSocketServer
+from sarw_edge.gateway.web import Site, folder_reader, package_reader
 from sarw_edge.gateway.workspace_services import WorkspaceServices
 from sarw_edge.geometry import compose_pose_msgs, invert_pose_msg
 from sarw_edge.node.base import Node
@@ -90,6 +100,7 @@ from sarw_edge.protocol.frames import (
     HologramMove,
     HologramState,
     HologramStates,
+    ModelBlob,
     Pose,
     SpatialMesh,
 )
@@ -120,6 +131,7 @@ class Gateway(Node[GatewayParams]):
             "coord.spawn",
             "coord.remove",
             "coord.upload",
+            "model",
             "ros.service",
         ),
         answers=("ros.service",),
@@ -148,6 +160,7 @@ class Gateway(Node[GatewayParams]):
         self.holds = hd.Holds(self.workspace, self.source, p.release_after_s, p.retry_after_s, p.claim_timeout_s)
         self.table = TableMirror()
         self.states: dict[str, HologramState] = self.table.states  # the same dict, updated in place
+        self.offers = OfferBook(h.human_id for h in p.headsets)
         #: human -> (T_map_holo, T_holo_map) of the newest Alignment, as poses
         self.alignments: dict[str, tuple[Pose, Pose]] = {}
         self._tokens: dict[int, tuple[str, Handle]] = {}
@@ -181,8 +194,19 @@ class Gateway(Node[GatewayParams]):
                 tls_cert=p.tls_cert,
                 tls_key=p.tls_key,
                 compression=p.compression,
+                model_timeout_s=p.model_timeout_s,
+                model_cache_bytes=p.model_cache_bytes,
             )
-            self.server = WebSocketServer(self.hub, cfg, self.clock.now, self._post_events)
+            site = Site(
+                self.workspace,
+                headsets=tuple(h.human_id for h in p.headsets),
+                tokens=cfg.tokens,
+                token_humans=cfg.token_humans,
+                reach_m=p.reach_m,
+                colours=dict(p.colours),
+                files=folder_reader(Path(p.app_dir)) if p.app_dir else package_reader(),
+            )
+            self.server = WebSocketServer(self.hub, cfg, self.clock.now, self._post_events, site, self.fetch_model)
             self.runner = self.server
             if p.gil_switch_interval_s > 0:
                 # three threads share the GIL here (zenoh callbacks, the node,
@@ -325,6 +349,8 @@ class Gateway(Node[GatewayParams]):
                 b = self.mapping.resolve(ev.topic)
                 if b is not None and b.route.role is Role.HOLOGRAMS:
                     self._send_current(ev.client, b)
+                elif b is not None and b.route.role is Role.OFFERS:
+                    self._send_offers(ev.client, ev.topic, self.offers.current(b.route.human_id))
             case ServiceRequested():
                 self.workspace_services.handle(ev, now)
             case RemoteServiceRequested():
@@ -482,9 +508,49 @@ class Gateway(Node[GatewayParams]):
         self.request(e.out.key, e.out.frame, on_reply)
 
     def on_ownership(self, key: str, frame: Frame) -> None:
-        """Ownership events: a grant decided after a claim window, or a lease ended."""
+        """Ownership events: a grant decided after a claim window, or a lease
+        ended; offers to a headset's human, and their ends."""
         now = self.clock.now()
         self.run_holds(self.holds.on_ownership(key, frame, now), now)
+        self._tell_offers(self.offers.on_ownership(frame))
+
+    # ------------------------------------------------------------------ out: offers
+
+    def _tell_offers(self, notes: list[OfferNote]) -> None:
+        """Each note to its human's ``/<human_id>/offers`` subscribers."""
+        out: list[tuple[str, str, dict[str, Any]]] = []
+        for n in notes:
+            msg = {"data": n.data()}
+            out += [(r.template, dumps(msg), msg) for r in self.mapping.of_role(Role.OFFERS, n.human_id)]
+        if notes:
+            self.count("offers_told", len(notes))
+        if out:
+            self.runner.submit(lambda hub, now: [hub.publish(t, j, now, m, rosmsg.STRING) for t, j, m in out])
+
+    def _send_offers(self, client: int, topic: str, notes: list[OfferNote]) -> None:
+        """The offers open now, to a new subscriber of ``topic``."""
+        msgs = [dumps({"data": n.data()}) for n in notes]
+        if msgs:
+            self.runner.submit(lambda hub, now: [hub.send_to(client, topic, m, now) for m in msgs])
+
+    # ------------------------------------------------------------------ models, for HTTP
+
+    def fetch_model(self, model_hash: str, done: Callable[[ModelBlob | None], None]) -> None:
+        """Ask the coordinator's store for a model (called on the server's
+        loop thread: the query is made on the node thread); ``done`` gets the
+        blob, or ``None`` when none came. The query outlives the server's
+        wait (``model_timeout_s``), so a slow answer is still cached."""
+        timeout = self.params.model_timeout_s + 1.0
+
+        def on_reply(replies: list[tuple[str, Frame]]) -> None:
+            blob = next((f for _, f in replies if isinstance(f, ModelBlob) and f.model_hash == model_hash), None)
+            self.count("models_fetched" if blob is not None else "models_missing")
+            done(blob)
+
+        def ask() -> None:
+            self.request(self.key("model", model_hash=model_hash), None, on_reply, timeout=timeout)
+
+        self.bus.inbox.post(ask)
 
     # ------------------------------------------------------------------ out: hologram states
 
@@ -495,6 +561,7 @@ class Gateway(Node[GatewayParams]):
 
     def on_coordinator(self, token: str, alive: bool) -> None:
         if alive and self.table.coordinator_up(keys.epoch_of(token)):
+            self._tell_offers(self.offers.clear())  # a new incarnation keeps no offers
             self.request(self.key("coord.snapshot"), None, self._on_snapshot)
 
     def on_states(self, key: str, frame: HologramStates) -> None:
