@@ -7,7 +7,8 @@ as a sans-I/O state machine (paper section III-D).
     effects = core.handle(Claim("h1", "robot1", AgentKind.ROBOT, token), now)
 
 Events (:mod:`~sarw_edge.coordinator.events`): Spawn, Remove, Claim, Release,
-Offer, Accept (a hand-over), Move, TokenSeen, TokenGone, ModelAdded, Tick. Effects: Answer (the reply),
+Offer, Accept (a hand-over), Move, Reset (holograms back at their start, all
+free), TokenSeen, TokenGone, ModelAdded, Tick. Effects: Answer (the reply),
 Journal* (durable before what follows them), StatesChanged, OwnershipChanged,
 Spawned, KeepAlive, FlushPoses. The rules are in
 :mod:`~sarw_edge.coordinator.core`; the node that wires it to the bus and the
@@ -36,6 +37,8 @@ from sarw_edge.coordinator.events import (
     OwnershipChanged,
     Release,
     Remove,
+    Reset,
+    ResetHologram,
     Row,
     Spawn,
     Spawned,
@@ -69,6 +72,8 @@ __all__ = [
     "OwnershipChanged",
     "Release",
     "Remove",
+    "Reset",
+    "ResetHologram",
     "Row",
     "Spawn",
     "Spawned",

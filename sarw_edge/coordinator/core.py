@@ -37,6 +37,13 @@ Rules (paper section III-D; issue 5):
 * **Spawn and remove** are open to every agent unless ``spawners`` lists the
   allowed ones; removing a held hologram is for its holder only. A spawn
   must name a model whose bytes the adapter stored (:class:`ModelAdded`).
+* **Reset** (between two games): each hologram named goes back to the pose
+  given, free: a holder's lease ends (an ownership release with the reset's
+  reason), an offer goes, a removed hologram is spawned again (its model
+  must be stored). One journaled row per hologram, one ``StatesChanged``
+  with them all, and an ``Ack`` whose version is the first the reset handed
+  out, so every hologram it put back has that version or a later one.
+  Holograms not named are left alone; open claim windows stay open.
 * **State rows**: ``owner`` and ``attached_to`` both name the holder while
   a hologram is held (the carried hologram moves with that agent), and are
   empty when it is free; a removal is published once with ``removed=True``.
@@ -78,6 +85,7 @@ from sarw_edge.coordinator.events import (
     OwnershipChanged,
     Release,
     Remove,
+    Reset,
     Row,
     Spawn,
     Spawned,
@@ -217,6 +225,7 @@ class Coordinator:
             Accept: self._accept,
             Spawn: self._spawn,
             Remove: self._remove,
+            Reset: self._reset,
             TokenSeen: self._token_seen,
             TokenGone: self._token_gone,
             ModelAdded: self._model_added,
@@ -597,6 +606,45 @@ class Coordinator:
         out.append(StatesChanged((HologramState(e.hologram_id, e.model_hash, e.pose, "", "", v, True),)))
         out.append(Answer(Ack(True, "", v)))
         self._count("removes")
+        return out
+
+    def _reset(self, ev: Reset, now: float) -> list[Effect]:
+        if not ev.holograms:
+            self._count("resets_refused")
+            return [Answer(Ack(False, "nothing to reset (no holograms named)"))]
+        for h in ev.holograms:
+            if h.hologram_id not in self._rows and h.model_hash not in self._models:
+                self._count("resets_refused")
+                return [Answer(Ack(False, f"unknown_model {h.model_hash!r} of {h.hologram_id!r} (upload it first)"))]
+        out: list[Effect] = []
+        first = 0
+        states: dict[str, HologramState] = {}
+        for h in ev.holograms:
+            e = self._rows.get(h.hologram_id)
+            if e is None:
+                e = self._rows[h.hologram_id] = _Entry(h.hologram_id, h.model_hash, h.pose, 0)
+                self._touch(e, out)
+                out.append(JournalRow(e.row()))
+                out.append(Spawned(e.hologram_id, e.model_hash))
+                self._count("reset_spawns")
+            else:
+                holder = e.owner
+                if holder:
+                    self._unindex_token(e)
+                    e.owner, e.owner_kind, e.token, e.confirm_by = "", None, "", math.inf
+                e.offer_to = ""
+                e.pose = h.pose
+                self._touch(e, out)
+                self._dirty.pop(e.hologram_id, None)
+                out.append(JournalRow(e.row()))
+                if holder:
+                    out.append(OwnershipChanged(e.hologram_id, holder, False, e.version, "", e.pose, ev.reason))
+                    self._count("reset_releases")
+            first = first or e.version
+            states[e.hologram_id] = e.state()
+        out.append(StatesChanged(tuple(states.values())))
+        out.append(Answer(Ack(True, "", first)))
+        self._count("resets")
         return out
 
     def _token_seen(self, ev: TokenSeen, now: float) -> list[Effect]:

@@ -94,6 +94,29 @@ class Move:
 
 
 @dataclass(frozen=True, slots=True)
+class ResetHologram:
+    """One hologram of a :class:`Reset`: where it starts, and its model (to
+    spawn it again if it was removed)."""
+
+    hologram_id: str
+    model_hash: str
+    pose: Pose
+
+
+@dataclass(frozen=True, slots=True)
+class Reset:
+    """Put ``holograms`` back at their poses, each free: a holder's lease ends
+    (released with ``reason``), an open offer goes, a removed hologram is
+    spawned again. Holograms not named are left as they are. ``agent_id``
+    names who asked (counted, not checked: who may ask is the access rules'
+    matter)."""
+
+    holograms: tuple[ResetHologram, ...]
+    agent_id: str
+    reason: str = "reset"
+
+
+@dataclass(frozen=True, slots=True)
 class TokenSeen:
     token: str
 
@@ -115,7 +138,7 @@ class Tick:
     """Time passes: settle claim windows, end unconfirmed leases, flush, keep alive."""
 
 
-Event = Spawn | Remove | Claim | Release | Offer | Accept | Move | TokenSeen | TokenGone | ModelAdded | Tick
+Event = Spawn | Remove | Claim | Release | Offer | Accept | Move | Reset | TokenSeen | TokenGone | ModelAdded | Tick
 
 # --------------------------------------------------------------------------- effects
 
@@ -145,7 +168,8 @@ class ClaimAnswer:
 
 @dataclass(frozen=True, slots=True)
 class Ack:
-    """Answer to a :class:`Spawn`, :class:`Remove`, :class:`Release` or :class:`Offer`."""
+    """Answer to a :class:`Spawn`, :class:`Remove`, :class:`Release`, :class:`Offer`
+    or :class:`Reset` (whose ``version`` every hologram it put back has reached)."""
 
     ok: bool
     reason: str = ""
@@ -209,7 +233,8 @@ class OwnershipChanged:
     """A grant (``granted``) or a release of ``hologram_id`` by or to ``agent_id``.
     ``reason`` of a grant: ``"granted"`` or ``"transferred"`` (an accepted
     offer: ``from_agent`` held it until now); of a release: ``"released"``,
-    ``"lease_ended"``, ``"lease_unconfirmed"``, ``"removed"``."""
+    ``"lease_ended"``, ``"lease_unconfirmed"``, ``"removed"``, or a
+    :class:`Reset`'s reason."""
 
     hologram_id: str
     agent_id: str

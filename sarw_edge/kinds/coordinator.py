@@ -10,6 +10,7 @@ Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
     coord/spawn/<id>      queryable  HologramSpawn    -> Reply
     coord/remove/<id>     queryable  HologramRemove   -> Reply
     coord/snapshot        queryable  (none)           -> HologramStates(snapshot=True)
+    coord/reset           queryable  TableReset       -> Reply   (the preload back at its start poses)
     coord/upload/<hash>   queryable  ModelBlob        -> Reply   (store a model's bytes)
     model/<hash>          queryable  (none)           -> ModelBlob
     hologram/<id>/move/<agent>  subscribed HologramMove (applied from the holder only)
@@ -39,6 +40,17 @@ ownership passes at once; until then no third agent can claim it.
 **Models**: list files or game model names in ``models`` (stored at start),
 or send a ``ModelBlob`` to ``coord/upload/<hash>`` (the hash is checked and
 the mesh parsed before it is stored). A spawn must name a stored hash.
+
+**Reset** (a referee between two games): a ``TableReset`` on ``coord/reset``
+puts every hologram of the preload (``holograms``, then ``game``'s, as a
+fresh journal takes them) back at its start pose, free: each holder's lease
+ends (``OwnershipRelease`` on ``coord/ownership/<id>`` with the request's
+``reason``), a removed one is spawned again; holograms spawned later are
+left as they are. It is journaled before the reply, and the table's change
+goes out as one batched ``holograms/state`` frame. The Reply's ``(epoch,
+version)`` is reached by every hologram put back, so the asker knows when
+its mirror shows the reset. Who may ask is the access rules' matter: only
+the coordinator's own device (the role ``coordinator``).
 
 **Who may do what**: any agent spawns and removes unless ``spawners`` lists
 the allowed agent ids; only the holder moves, releases or removes a held
@@ -88,6 +100,8 @@ from sarw_edge.coordinator import (
     OwnershipChanged,
     Release,
     Remove,
+    Reset,
+    ResetHologram,
     Spawn,
     Spawned,
     StatesChanged,
@@ -124,6 +138,7 @@ from sarw_edge.protocol.frames import (
     OwnershipRelease,
     Pose,
     Reply,
+    TableReset,
 )
 from sarw_edge.store import Store, check_db_path, journal_path
 from sarw_edge.workspace.files import load_game
@@ -245,6 +260,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
             "coord.spawn",
             "coord.remove",
             "coord.snapshot",
+            "coord.reset",
             "coord.upload",
             "model",
         ),
@@ -291,6 +307,8 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self._last_flush = -1e18
         self._batch_s = p.batch_ms / 1000.0
         self._held: dict[str, list[_HeldClaim]] = {}
+        #: what a reset puts back (the preload, its models stored): made at the first reset
+        self._reset_to: tuple[ResetHologram, ...] | None = None
         self.restored = len(journal.rows)
         for name in p.models:
             self._preload_model(name)
@@ -306,6 +324,7 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self.queryable(self.pattern("coord.spawn"), self._on_spawn)
         self.queryable(self.pattern("coord.remove"), self._on_remove)
         self.queryable(self.pattern("coord.snapshot"), self._on_snapshot)
+        self.queryable(self.key("coord.reset"), self._on_reset)
         self.queryable(self.pattern("coord.upload"), self._on_upload)
         self.queryable(self.pattern("model"), self._on_model)
         self.subscribe(self.pattern("hologram.move"), HologramMove, self._on_move)
@@ -620,6 +639,33 @@ class CoordinatorNode(Node[CoordinatorParams]):
     def _on_snapshot(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
         snap = HologramStates(self.header(stream="snapshot"), self.core.states(), snapshot=True, epoch=self.epoch)
         return [(self.key("coord.snapshot"), snap)]
+
+    def reset_holograms(self) -> tuple[ResetHologram, ...]:
+        """The preload as a reset puts it back (its models stored once)."""
+        if self._reset_to is None:
+            self._reset_to = tuple(
+                ResetHologram(h.id, self._preload_model(h.model), Pose(h.position, h.orientation))
+                for h in preload(self.params)
+            )
+        return self._reset_to
+
+    def _on_reset(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
+        self._expect(frame, TableReset, key)
+        assert isinstance(frame, TableReset)
+        targets = self.reset_holograms()
+        if not targets:
+            self.count("resets_refused")
+            return self._ack(key, Ack(False, "no preload: the coordinator's holograms and game name none"))
+        held = sum(1 for h in targets if self.core.owner(h.hologram_id))
+        ack = _reply(self._run(self.core.handle(Reset(targets, frame.agent_id, frame.reason), self.clock.now())))
+        if ack.ok:
+            self.log.info(
+                "table reset by %s: %d hologram(s) back at their start, %d lease(s) ended",
+                frame.agent_id,
+                len(targets),
+                held,
+            )
+        return self._ack(key, ack)
 
     def _on_upload(self, key: str, frame: Frame | None) -> list[tuple[str, Frame]]:
         self._expect(frame, ModelBlob, key)

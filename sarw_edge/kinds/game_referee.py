@@ -1,4 +1,4 @@
-"""``game-referee``: runs one resource-collection game and reports it.
+"""``game-referee``: runs resource-collection games and reports them.
 
 The game is the file ``game`` names (a game file, or a scenario: a name or a
 file; :mod:`sarw_edge.workspace.game`), loaded as ``robot-agent`` loads it.
@@ -7,10 +7,25 @@ coordinator preloads them), then ``start_delay_s`` more (the other nodes
 settle), publishes ``GameEvent(kind="start")`` on ``game/events``; then, at
 each change of the table, ``collected`` (hologram, agent, seconds since the
 start) and finally ``end`` (``detail`` complete or timeout, ``value`` the
-completion time). With ``print_progress`` it prints each event and a summary
-on stdout. With ``finish: true`` the node finishes ``linger_s`` after the end
-(the runtime's contract: a node that sets ``finished`` exits 0, and
-``stop_device_on_exit: true`` in the device file then stops the device).
+completion time, ``humans`` and ``robots`` who played: every human whose
+headset reported its head on ``human/<id>/head`` and every robot that
+reported its pose on ``robot/<id>/pose`` during the game). Every event names
+its game's number (``game``, from 1). With ``print_progress`` it prints each
+event and a summary on stdout, and, when it starts and at each game's start,
+where a person joins (``join_url``, when given).
+
+``games`` says how many games to play one after another (1 by default; 0:
+for ever). After a game ends the table stays as it ended for ``between_s``;
+then the referee asks the coordinator to reset it (a ``TableReset`` on
+``coord/reset``: every preloaded hologram back at its start pose, every
+lease on them ended, one batched state frame) and starts the next game as
+soon as its mirror of the table shows the reset (every hologram of the game
+at the Reply's ``(epoch, version)`` or later). A reset that is refused or
+not answered (the coordinator restarting) is asked again every
+``reset_retry_s``. With ``finish: true`` the node finishes ``linger_s``
+after the last game's end (the runtime's contract: a node that sets
+``finished`` exits 0, and ``stop_device_on_exit: true`` in the device file
+then stops the device).
 """
 
 from __future__ import annotations
@@ -18,11 +33,21 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
+from sarw_edge.errors import ConfigError
 from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import TABLE, Uses
 from sarw_edge.params import file_param
-from sarw_edge.protocol.frames import Frame, GameEvent, GameState, HologramState
+from sarw_edge.protocol.frames import (
+    Frame,
+    GameEvent,
+    GameState,
+    HeadPose,
+    HologramState,
+    Reply,
+    RobotPose,
+    TableReset,
+)
 from sarw_edge.workspace.files import load_game
 from sarw_edge.workspace.referee import Collected, Ended, Referee, RefereeEvent, Uncollected
 
@@ -37,25 +62,84 @@ class GameRefereeParams:
     print_progress: bool = True
     finish: bool = True
     linger_s: float = 1.0
+    #: how many games to play, one after another (0: for ever)
+    games: int = 1
+    #: after a game ends, how long the table stays as it ended before the reset and the next game
+    between_s: float = 10.0
+    #: a reset refused or not answered is asked again after this long
+    reset_retry_s: float = 2.0
+    #: where a person joins the game (a headset app's address), printed at each start
+    join_url: str = ""
 
 
 class GameReferee(Node[GameRefereeParams]):
     KIND = "game-referee"
     Params = GameRefereeParams
-    USES = TABLE + Uses(publishes=("game.events",), answers=("game.state",))
+    USES = TABLE + Uses(
+        publishes=("game.events",),
+        subscribes=("human.head", "robot.pose"),
+        queries=("coord.reset",),
+        answers=("game.state",),
+    )
 
     def start(self) -> None:
         p = self.params
+        if p.rate_hz <= 0:
+            raise ConfigError(f"rate_hz: expected > 0, got {p.rate_hz}", field="rate_hz")
+        if p.games < 0:
+            raise ConfigError(f"games: expected >= 0 (0: for ever), got {p.games}", field="games")
+        for name in ("between_s", "reset_retry_s", "start_delay_s", "linger_s"):
+            if getattr(p, name) < 0:
+                raise ConfigError(f"{name}: expected >= 0, got {getattr(p, name)}", field=name)
         self.game = load_game(p.game)
+        #: the game under way, or the last one (None before the first)
         self.referee: Referee | None = None
+        #: how many games have started
+        self.played = 0
+        #: every game's end, in order
+        self.results: list[Ended] = []
         self.ready_at: float | None = None
         self.events: list[RefereeEvent] = []
         self.finished = False
+        #: who reported themselves, and when last: human id / robot id -> time
+        self.heads_seen: dict[str, float] = {}
+        self.robots_seen: dict[str, float] = {}
+        #: the reset between two games: asked (waiting for its reply), and the
+        #: ``(epoch, version)`` the table must reach before the next start
+        self._reset_asked = False
+        self._retry_at = 0.0
+        self._reset_mark: tuple[int, int] | None = None
+        self.resets = 0
         self.table = HologramTable(on_change=self.on_change)
         self.table.attach(self)
+        self.subscribe(self.pattern("human.head"), HeadPose, self.on_head, latest=True)
+        self.subscribe(self.pattern("robot.pose"), RobotPose, self.on_robot, latest=True)
         # nodes that start or restart mid-game ask where it stands
         self.queryable(self.key("game.state"), self.on_state_query)
         self.tick_hz = p.rate_hz
+        if p.join_url:
+            self._say(f"game {self.game.name}: open {p.join_url} to play")
+
+    # ------------------------------------------------------------------ who plays
+
+    def on_head(self, key: str, frame: HeadPose) -> None:
+        if frame.human_id:
+            self.heads_seen[frame.human_id] = self.clock.now()
+
+    def on_robot(self, key: str, frame: RobotPose) -> None:
+        if frame.robot_id:
+            self.robots_seen[frame.robot_id] = self.clock.now()
+
+    def players(self) -> tuple[list[str], list[str]]:
+        """The humans and the robots that reported themselves during the current game."""
+        ref = self.referee
+        since = ref.started_at if ref is not None else 0.0
+        until = ref.started_at + ref.ended.t if ref is not None and ref.ended is not None else float("inf")
+        humans = sorted(h for h, t in self.heads_seen.items() if since <= t <= until + 1e-9)
+        robots = sorted(r for r, t in self.robots_seen.items() if since <= t <= until + 1e-9)
+        return humans, robots
+
+    # ------------------------------------------------------------------ reports
 
     def game_state(self, now: float) -> GameState:
         wanted = [h.id for h in self.game.holograms]
@@ -71,6 +155,7 @@ class GameReferee(Node[GameRefereeParams]):
             collected=collected,
             remaining=[h for h in wanted if h not in collected],
             result=ref.ended.reason if ref is not None and ref.ended is not None else "",
+            game=self.played,
         )
 
     def on_state_query(self, key: str, payload: Frame | None) -> list[tuple[str, Frame]]:
@@ -82,19 +167,45 @@ class GameReferee(Node[GameRefereeParams]):
             print(text, file=sys.stdout, flush=True)
 
     def _event(
-        self, kind: str, now: float, hologram_id: str = "", agent_id: str = "", detail: str = "", value: float = 0.0
+        self,
+        kind: str,
+        now: float,
+        hologram_id: str = "",
+        agent_id: str = "",
+        detail: str = "",
+        value: float = 0.0,
+        humans: list[str] | None = None,
+        robots: list[str] | None = None,
     ) -> None:
         self.publish(
             self.key("game.events"),
-            GameEvent(self.header("map", stamp=now, stream="game"), kind, hologram_id, agent_id, detail, value),
+            GameEvent(
+                self.header("map", stamp=now, stream="game"),
+                kind,
+                hologram_id,
+                agent_id,
+                detail,
+                value,
+                self.played,
+                humans or [],
+                robots or [],
+            ),
         )
+
+    @property
+    def _series(self) -> bool:
+        """More than one game: the printed lines name each game's number."""
+        return self.params.games != 1
 
     def on_change(self, changed: list[HologramState]) -> None:
         if self.referee is None:
             return
         now = self.clock.now()
-        for ev in self.referee.update(changed, now):
-            self._report(ev, now)
+        if self.referee.ended is None:
+            for ev in self.referee.update(changed, now):
+                self._report(ev, now)
+        elif self._reset_mark is not None and self._table_reset():
+            self._begin(now)
 
     def _report(self, ev: RefereeEvent, now: float) -> None:
         self.events.append(ev)
@@ -109,12 +220,72 @@ class GameReferee(Node[GameRefereeParams]):
             self._event("uncollected", now, ev.hologram_id, ev.agent_id, value=ev.t)
             self._say(f"[{ev.t:7.1f} s] {ev.hologram_id} taken off the table by {ev.agent_id or '?'}")
         elif isinstance(ev, Ended):
-            self._event("end", now, detail=ev.reason, value=ev.t)
-            self._say(self.referee.summary())
+            self.results.append(ev)
+            humans, robots = self.players()
+            self._event("end", now, detail=ev.reason, value=ev.t, humans=humans, robots=robots)
+            self._say(self.referee.summary(self.played if self._series else 0, humans, robots))
+            if self._more():
+                self._say(f"next game in {self.params.between_s:.0f} s")
+
+    # ------------------------------------------------------------------ the games
+
+    def _more(self) -> bool:
+        """Whether another game follows the one that ended."""
+        return self.params.games == 0 or self.played < self.params.games
+
+    def _begin(self, now: float) -> None:
+        self._reset_mark = None
+        self.played += 1
+        self.referee = Referee(self.game, now, self.params.time_limit_s)
+        self._event("start", now, detail=self.game.name)
+        wanted = self.game.hologram_ids
+        which = f"game {self.played}" if self._series else "game"
+        self._say(f"[    0.0 s] {which} started: collect {len(wanted)} holograms onto the {self.game.drop_zone.name}")
+        if self.params.join_url:
+            self._say(f"open {self.params.join_url} to play")
+
+    def _ask_reset(self, now: float) -> None:
+        self._reset_asked = True
+        self.request(
+            self.key("coord.reset"),
+            TableReset(self.header(stream="reset"), self.node_id, "reset"),
+            self._on_reset,
+            timeout=max(self.params.reset_retry_s, 1.0),
+        )
+
+    def _on_reset(self, replies: list[tuple[str, Frame]]) -> None:
+        self._reset_asked = False
+        now = self.clock.now()
+        for _key, f in replies:
+            if isinstance(f, Reply) and f.ok:
+                self.resets += 1
+                self.count("resets")
+                self._reset_mark = (int(f.epoch), int(f.version))
+                if self._table_reset():
+                    self._begin(now)
+                return
+            if isinstance(f, Reply):
+                self.log.warning("reset refused by the coordinator: %s", f.reason)
+        self.count("resets_failed")
+        self._retry_at = now + self.params.reset_retry_s
+
+    def _table_reset(self) -> bool:
+        """Whether the table mirror shows the reset asked for."""
+        if self._reset_mark is None:
+            return False
+        epoch, version = self._reset_mark
+        mirror = self.table.mirror
+        if mirror.epoch > epoch:
+            return True  # a new incarnation republished its (reset) table
+        if mirror.epoch < epoch:
+            return False
+        states = self.table.states
+        return all(h in states and states[h].version >= version for h in self.game.hologram_ids)
 
     def tick(self, now: float) -> None:
         wanted = self.game.hologram_ids
-        if self.referee is None:
+        ref = self.referee
+        if ref is None:
             if not wanted <= set(self.table.states):
                 return
             if self.ready_at is None:
@@ -123,24 +294,32 @@ class GameReferee(Node[GameRefereeParams]):
                     f"game {self.game.name}: {len(wanted)} holograms in place; starting in {self.params.start_delay_s:.0f} s"
                 )
             if now - self.ready_at >= self.params.start_delay_s:
-                self.referee = Referee(self.game, now, self.params.time_limit_s)
-                self._event("start", now, detail=self.game.name)
-                self._say(
-                    f"[    0.0 s] game started: collect {len(wanted)} holograms onto the {self.game.drop_zone.name}"
-                )
+                self._begin(now)
             return
-        if self.referee.ended is None:
-            for ev in self.referee.update(self.table.states.values(), now):
+        if ref.ended is None:
+            for ev in ref.update(self.table.states.values(), now):
                 self._report(ev, now)
-        elif self.params.finish and now - self.started_ended_at(now) >= self.params.linger_s:
-            self.finished = True
+            return
+        ended_at = self.started_ended_at(now)
+        if not self._more():
+            if self.params.finish and now - ended_at >= self.params.linger_s:
+                self.finished = True
+        elif self._reset_mark is not None:
+            if self._table_reset():
+                self._begin(now)
+        elif not self._reset_asked and now - ended_at >= self.params.between_s and now >= self._retry_at:
+            self._ask_reset(now)
 
     def started_ended_at(self, now: float) -> float:
         assert self.referee is not None and self.referee.ended is not None
         return self.referee.started_at + self.referee.ended.t
 
+    def health_counters(self) -> dict[str, float]:
+        return {"games": float(self.played), "resets": float(self.resets)}
+
     @property
     def result(self) -> Ended | None:
+        """The current game's end (None while it runs, or before the first)."""
         return None if self.referee is None else self.referee.ended
 
 

@@ -14,7 +14,20 @@ real drivers and localiser would.
   ``camera_info``;
 * the person detector on that camera at ``keypoints_hz`` (0: off):
   ``keypoints`` (BodyKeypoints, eyes/nose/neck in the camera frame, noise
-  ``keypoint_noise_m``) for each simulated human whose head it sees.
+  ``keypoint_noise_m``) for each human whose head it sees (in its field of
+  view and range, not hidden by a real surface).
+
+The humans it can see are those ``humans_from`` names, each a source of
+heads in ``map``: ``sim``, the simulated humans' true heads
+(``sim/human/*/truth``, the default); ``head``, a headset's own head pose
+(``human/*/head``) when the headset's world is ``map`` (its ``frame_id``:
+a browser's desktop world is taken as the room's), heads in any other world
+counted as ``heads_not_in_map`` and left out; ``head_map``, a head moved
+into ``map`` (``human/*/head_map``: the alignment's, or a gateway's). So a
+person playing from a browser is seen, sighted and aligned as a simulated
+human is. A human several sources report is taken from the first of
+``sim``, ``head``, ``head_map`` that has reported them; a head from the bus
+older than ``head_stale_s`` is no longer there (its headset left).
 
 The base runs at the limits of the params (``max_linear``, ``max_angular_deg``,
 ``linear_accel``, ``angular_accel``, ``goal_tolerance``: the robot's traits,
@@ -49,6 +62,7 @@ from sarw_edge.geometry.camera import camera_mount
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
 from sarw_edge.params import file_param
+from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import (
     BodyKeypoints,
     CameraInfo,
@@ -103,6 +117,14 @@ class SimRobotParams:
     robot_margin: float = 0.15
     #: "own": simulate the base and its sensors; "bus": only the detector, at the pose on the bus
     motion: str = "own"
+    #: where the humans it sees come from: "sim", "head" (a headset whose world is map), "head_map"
+    humans_from: list[str] = field(default_factory=lambda: ["sim"])
+    #: a head from "head" or "head_map" this old (s) is no longer seen
+    head_stale_s: float = 2.0
+
+
+#: the sources of ``humans_from``, in the order a human several report is taken from
+HUMAN_SOURCES = ("sim", "head", "head_map")
 
 
 class SimRobot(Node[SimRobotParams]):
@@ -119,7 +141,14 @@ class SimRobot(Node[SimRobotParams]):
             "robot.depth(robot_id)",
             "sim.robot(robot_id)",
         ),
-        subscribes=("robot.cmd(robot_id)", "sim.human", "sim.robot"),
+        subscribes=(
+            "robot.cmd(robot_id)",
+            "robot.pose(robot_id)",
+            "sim.human",
+            "sim.robot",
+            "human.head",
+            "human.head_map",
+        ),
     )
 
     def start(self) -> None:
@@ -130,6 +159,13 @@ class SimRobot(Node[SimRobotParams]):
             raise ConfigError(f"camera_mount: expected 6 numbers, got {p.camera_mount}", field="camera_mount")
         if p.motion not in ("own", "bus"):
             raise ConfigError(f"motion: expected 'own' or 'bus', got {p.motion!r}", field="motion")
+        for src in p.humans_from:
+            if src not in HUMAN_SOURCES:
+                raise ConfigError(
+                    f"humans_from: expected some of {', '.join(HUMAN_SOURCES)}, got {src!r}", field="humans_from"
+                )
+        if p.head_stale_s <= 0:
+            raise ConfigError(f"head_stale_s: expected > 0, got {p.head_stale_s}", field="head_stale_s")
         self.world = World.build(load_scenario(p.scenario))
         if p.start:
             if len(p.start) != 3:
@@ -158,7 +194,11 @@ class SimRobot(Node[SimRobotParams]):
         self.camera = CameraModel(p.camera_width, p.camera_height)
         mesh = self.world.room_mesh
         self.caster = make_caster(mesh.vertices, mesh.faces)
+        #: the simulated humans' true heads (T_map_head)
         self.heads: dict[str, np.ndarray] = {}
+        #: heads the bus tells of: (source, human id) -> (received, T_map_head)
+        self.told: dict[tuple[str, str], tuple[float, np.ndarray]] = {}
+        self._bus_ranks = [s for s in HUMAN_SOURCES[1:] if s in p.humans_from]
         self.cam_frame = f"{p.robot_id}/camera"
         self.base_frame = f"{p.robot_id}/base_link"
         now = self.clock.now()
@@ -173,7 +213,12 @@ class SimRobot(Node[SimRobotParams]):
             self.subscribe(self.key("robot.pose", robot_id=p.robot_id), RobotPose, self.on_pose, latest=True)
         else:
             self.subscribe(self.key("robot.cmd", robot_id=p.robot_id), RobotCommand, self.on_cmd)
-        self.subscribe(self.pattern("sim.human"), HeadPose, self.on_head)
+        if "sim" in p.humans_from:
+            self.subscribe(self.pattern("sim.human"), HeadPose, self.on_head)
+        if "head" in p.humans_from:
+            self.subscribe(self.pattern("human.head"), HeadPose, self.on_headset, latest=True)
+        if "head_map" in p.humans_from:
+            self.subscribe(self.pattern("human.head_map"), HeadPose, self.on_head_map, latest=True)
         if p.avoid_bodies:
             self.subscribe(self.pattern("sim.robot"), RobotPose, self.on_other, latest=True)
         self.tick_hz = p.rate_hz
@@ -191,6 +236,36 @@ class SimRobot(Node[SimRobotParams]):
     def on_head(self, key: str, frame: HeadPose) -> None:
         self.heads[frame.human_id] = matrix_from_pose_msg(frame.pose)
 
+    def on_headset(self, key: str, frame: HeadPose) -> None:
+        if frame.header.frame_id != "map":
+            self.count("heads_not_in_map")
+            return
+        self._told("head", key, frame)
+
+    def on_head_map(self, key: str, frame: HeadPose) -> None:
+        self._told("head_map", key, frame)
+
+    def _told(self, source: str, key: str, frame: HeadPose) -> None:
+        hid = frame.human_id or keys.parse(key).ids.get("human_id", "")
+        self.told[(source, hid)] = (self.clock.now(), matrix_from_pose_msg(frame.pose))
+
+    def humans(self, now: float) -> dict[str, np.ndarray]:
+        """Every human to look for: id -> T_map_head, by the precedence of
+        :data:`HUMAN_SOURCES` (the simulated ones as they are)."""
+        if not self._bus_ranks:
+            return self.heads
+        out = dict(self.heads)
+        stale = self.params.head_stale_s
+        for src in self._bus_ranks:
+            for (s, hid), (t, T) in list(self.told.items()):
+                if s != src:
+                    continue
+                if now - t > stale:
+                    del self.told[(s, hid)]
+                elif hid not in out:
+                    out[hid] = T
+        return out
+
     def on_other(self, key: str, frame: RobotPose) -> None:
         if frame.robot_id != self.params.robot_id:
             self.others[frame.robot_id] = (frame.pose.position[0], frame.pose.position[1])
@@ -199,7 +274,7 @@ class SimRobot(Node[SimRobotParams]):
         p = self.params
         out = [
             Body(hid, float(T[0, 3]), float(T[1, 3]), p.radius + p.human_radius + p.human_margin)
-            for hid, T in self.heads.items()
+            for hid, T in self.humans(self.clock.now()).items()
         ]
         out += [Body(rid, x, y, 2 * p.radius + p.robot_margin) for rid, (x, y) in self.others.items()]
         return out
@@ -298,8 +373,11 @@ class SimRobot(Node[SimRobotParams]):
     def _detect(self, now: float, T_map_cam: np.ndarray) -> None:
         p = self.params
         rid = p.robot_id
-        if self._every("keypoints", p.keypoints_hz, now) and self.heads:
-            dets = detect_heads(self.caster, self.camera, T_map_cam, self.heads, self.rng, p.keypoint_noise_m)
+        if not self._every("keypoints", p.keypoints_hz, now):
+            return
+        heads = self.humans(now)
+        if heads:
+            dets = detect_heads(self.caster, self.camera, T_map_cam, heads, self.rng, p.keypoint_noise_m)
             self.publish(
                 self.key("robot.keypoints", robot_id=rid),
                 BodyKeypoints(self.header(self.cam_frame, stamp=now, stream="keypoints"), rid, dets),

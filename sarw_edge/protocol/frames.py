@@ -429,6 +429,20 @@ class HologramRemove(Frame):
     agent_id: str
 
 
+@frame("table_reset")
+class TableReset(Frame):
+    """A request to put the coordinator's preloaded holograms (its
+    ``holograms`` and its ``game``'s) back at their start poses, every one
+    free: a holder's lease ends (released with ``reason``), a removed one is
+    spawned again. Sent to ``coord/reset`` by ``agent_id`` (a game's referee
+    between two games); answered with a Reply whose ``(epoch, version)``
+    every hologram put back has reached."""
+
+    header: Header
+    agent_id: str
+    reason: str = "reset"
+
+
 @dataclass(frozen=True)
 class HologramPose:
     """One hologram's pose (in ``map``) as its holder sets it: an item of
@@ -526,7 +540,7 @@ class OwnershipAccept(Frame):
 
 @frame("reply", 1, 1)
 class Reply(Frame):
-    """Generic answer to a request (spawn, remove, release); its version is
+    """Generic answer to a request (spawn, remove, release, offer, reset); its version is
     ``(epoch, version)``."""
 
     header: Header
@@ -665,9 +679,13 @@ class RosMessage(Frame):
     msg_json: str
 
 
-@frame("game_event")
+@frame("game_event", 1, 1)
 class GameEvent(Frame):
-    """Progress of the resource-collection game."""
+    """Progress of the resource-collection game. ``game``: the game's number
+    in the referee's series (1 for the first; 0 not said). On ``end``,
+    ``humans`` and ``robots`` name who played: every human whose headset
+    reported its head, and every robot that reported its pose, during the
+    game."""
 
     header: Header
     kind: str
@@ -675,14 +693,18 @@ class GameEvent(Frame):
     agent_id: str = ""
     detail: str = ""
     value: float = 0.0
+    game: Count = 0
+    humans: list[str] = field(default_factory=list)
+    robots: list[str] = field(default_factory=list)
 
 
-@frame("game_state")
+@frame("game_state", 1, 1)
 class GameState(Frame):
     """Where the game stands (the referee's answer to a query on ``game/state``):
     a node that joins or restarts mid-game asks it instead of waiting for a
     ``start`` event that has passed. ``elapsed_s``: seconds since the start;
-    ``result``: ``complete`` or ``timeout`` once ``ended``."""
+    ``result``: ``complete`` or ``timeout`` once ``ended``; ``game``: which
+    game of the referee's series this is (1 for the first; 0 before it)."""
 
     header: Header
     scenario: str
@@ -692,6 +714,7 @@ class GameState(Frame):
     collected: list[str] = field(default_factory=list)
     remaining: list[str] = field(default_factory=list)
     result: str = ""
+    game: Count = 0
 
 
 @frame("ros_service_call")

@@ -37,6 +37,7 @@ say who may act as whom, and the coordinator refuses a frame whose
     sarw/<ws>/coord/spawn/<hologram_id>        queryable: HologramSpawn -> Reply
     sarw/<ws>/coord/remove/<hologram_id>       queryable: HologramRemove -> Reply
     sarw/<ws>/coord/snapshot                   queryable: -> HologramStates(snapshot)
+    sarw/<ws>/coord/reset                      queryable: TableReset -> Reply (the preloaded holograms back at their start)
     sarw/<ws>/coord/ownership/<hologram_id>    OwnershipGrant | OwnershipRelease events
     sarw/<ws>/coord/upload/<model_hash>        queryable: ModelBlob -> Reply (store a model)
     sarw/<ws>/coord/epoch/<epoch>              liveliness token of the coordinator's incarnation
@@ -101,6 +102,7 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "coord.spawn": ("coord/spawn/{hologram_id}", ("hologram_spawn", "reply")),
     "coord.remove": ("coord/remove/{hologram_id}", ("hologram_remove", "reply")),
     "coord.snapshot": ("coord/snapshot", ("hologram_states",)),
+    "coord.reset": ("coord/reset", ("table_reset", "reply")),
     "coord.offer": ("coord/offer/{hologram_id}/{agent_id}", ("ownership_offer", "reply")),
     "coord.accept": (
         "coord/accept/{hologram_id}/{agent_id}",

@@ -81,15 +81,22 @@ class Referee:
             out.append(self.ended)
         return out
 
-    def summary(self) -> str:
-        """A few lines: who collected what, and when."""
+    def summary(self, game: int = 0, humans: Iterable[str] = (), robots: Iterable[str] = ()) -> str:
+        """A few lines: who collected what, and when; who played (``humans``
+        and ``robots`` as the caller saw them). ``game`` > 0 names the game's
+        number in a series."""
         lines = []
         by: dict[str, int] = {}
         for c in sorted(self.collected.values(), key=lambda c: c.t):
             by[c.agent_id] = by.get(c.agent_id, 0) + 1
         n = len(self.game.holograms)
         end = f"{self.ended.reason} in {self.ended.t:.1f} s" if self.ended else "not ended"
-        lines.append(f"game {self.game.name}: {len(self.collected)}/{n} collected, {end}")
+        which = f"game {game} ({self.game.name})" if game > 0 else f"game {self.game.name}"
+        lines.append(f"{which}: {len(self.collected)}/{n} collected, {end}")
         for agent, k in sorted(by.items()):
             lines.append(f"  {agent or '?'}: {k} hologram(s)")
+        humans, robots = sorted(humans), sorted(robots)
+        if humans or robots:
+            played = [f"humans {', '.join(humans)}" if humans else "", f"robots {', '.join(robots)}" if robots else ""]
+            lines.append(f"  played: {'; '.join(p for p in played if p)}")
         return "\n".join(lines)

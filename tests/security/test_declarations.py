@@ -122,6 +122,11 @@ def drive_gateway(ls: Lockstep) -> None:
     send(run, c, op="publish", topic=f"/h1/hologram/{holo}", msg=move)
     send(run, c, op="publish", topic="/h1/release", msg={"data": holo})
     send(run, c, op="call_service", service="/sarw/list_holograms", id="l")
+    # a model fetched from the coordinator's store, as GET /models/<hash>.glb does
+    got_model: list[Any] = []
+    gw.fetch_model(gw.states[holo].model_hash, got_model.append)
+    ls.run_until(ls.clock.now() + 0.1)
+    assert got_model and got_model[0] is not None
     # spawns and a removal the coordinator refuses (the id is taken, unknown): the
     # queries are made all the same, and the game's table stays as it is
     spawn = {"id": holo, "model": "tomato", "pose": {"position": {"x": 1.0, "y": 0.0, "z": 0.5}, "orientation": q}}
@@ -182,6 +187,24 @@ def touched(tmp_path_factory: pytest.TempPathFactory) -> tuple[Touched, dict[str
             ("echo", "echo-a", {"rate_hz": 2.0}),
             ("echo", "echo-b", {"rate_hz": 2.0, "listen": "echo-a"}),
             ("claimer", "claimer", {"hologram": holo, "claim_after_s": 1.0, "release_after_s": 1.0}),
+            # a robot that sees the humans the bus tells of (its base someone else's, so it adds no robot)
+            (
+                "sim-robot",
+                "base-heads",
+                {
+                    "robot_id": "r7",
+                    "scenario": SCENARIO,
+                    "start": [0.0, 0.0, 0.0],
+                    "motion": "bus",
+                    "humans_from": ["head", "head_map"],
+                },
+            ),
+            # a referee of a series: after the game it asks the coordinator to reset the table
+            (
+                "game-referee",
+                "referee-series",
+                {"game": str(game), "games": 2, "between_s": 0.5, "print_progress": False, "finish": False},
+            ),
             (
                 "camera",
                 "camera",
@@ -206,6 +229,8 @@ def touched(tmp_path_factory: pytest.TempPathFactory) -> tuple[Touched, dict[str
         drive_gateway(ls)
         ls.run_until(until=lambda: getattr(nodes["referee"], "result", None) is not None, t_end=400.0)
         assert getattr(nodes["referee"], "result", None) is not None, "the game did not end"
+        ls.run_until(until=lambda: nodes["referee-series"].resets >= 1, t_end=ls.clock.now() + 30.0)
+        assert nodes["referee-series"].resets == 1, "the series' referee did not reset the table"
     finally:
         ls.close()
     return got, nodes
