@@ -5,8 +5,10 @@
 #
 #   sarw-edge up deploy/play.yaml
 #
-# then open http://127.0.0.1:9090/?human=p1 (the referee prints it too). The
-# browser's world is the room's (`map`): the robot sees you where your head
+# then open http://127.0.0.1:9090/?human=p1&mesh=room (the referee prints it
+# too). The browser's world is the room's (`map`): the page shows the room's
+# walls, furniture and table, and publishes the room's mesh as your spatial
+# mesh (`mesh=room`) for the VPT worker. The robot sees you where your head
 # is, in its camera's field of view and range, behind no wall or furniture,
 # as it sees a simulated human; the alignment node aligns your headset from
 # those sightings, the VPT worker works out what you can see, and the robot
@@ -49,11 +51,13 @@ nodes:
       keypoints_hz: 5.0
       humans_from: [head]
   # the gateway: your browser's rosbridge connection, your world the room's
+  # (its room's mesh at /room.glb; the game's table from settings.game)
   - id: gateway
     kind: gateway
     params:
       host: 127.0.0.1
       port: 9090
+      map: paper-1h1r
       headsets:
         - {human_id: p1, world_frame: map}
   # game after game (games: 0), each reported with who played
@@ -66,4 +70,4 @@ nodes:
       time_limit_s: 600.0
       print_progress: true
       finish: false
-      join_url: http://127.0.0.1:9090/?human=p1
+      join_url: http://127.0.0.1:9090/?human=p1&mesh=room

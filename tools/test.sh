@@ -9,8 +9,16 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
   .venv/bin/python -m pip install -q --upgrade pip
 fi
-if ! .venv/bin/python -c "import sarw_edge, pytest, hypothesis, roslibpy, zenoh_cli, skimage, ai_edge_litert, rclpy" >/dev/null 2>&1; then
+if ! .venv/bin/python -c "import sarw_edge, pytest, hypothesis, roslibpy, zenoh_cli, skimage, ai_edge_litert, rclpy, playwright" >/dev/null 2>&1; then
   .venv/bin/python -m pip install -q -e '.[test]'
+fi
+# the headset app's browser tests drive Debian's Chromium (skipped, with the reason, where it cannot be had)
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "installing Debian's chromium for the browser tests"
+    (apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium) >/dev/null 2>&1 ||
+      echo "chromium did not install: the browser tests will be skipped"
+  fi
 fi
 # DDS traffic of the ROS 2 tests stays on this host (the tests also use private network namespaces)
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

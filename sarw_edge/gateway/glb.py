@@ -33,3 +33,18 @@ def as_glb(model_hash: str, fmt: str, data: bytes) -> bytes:
     else:
         visual.vertex_colors = np.hstack([m.vertex_colors, np.tile(alpha, (len(m.vertex_colors), 1))])
     return export_mesh(mesh, "glb")
+
+
+#: the room's colour in the app (RGBA): light grey, a little see-through
+ROOM_RGBA = (200, 200, 205, 140)
+
+
+def room_glb(vertices: np.ndarray[Any, Any], faces: np.ndarray[Any, Any]) -> bytes:
+    """A room's mesh (in ``map``, ROS axes) as GLB, one colour; empty bytes
+    for a room without triangles (a map_server map)."""
+    if len(faces) == 0:
+        return b""
+    mesh = trimesh.Trimesh(vertices=np.asarray(vertices, np.float64), faces=np.asarray(faces, np.int64), process=False)
+    visual: Any = mesh.visual
+    visual.face_colors = np.tile(np.asarray(ROOM_RGBA, dtype=np.uint8), (len(mesh.faces), 1))
+    return export_mesh(mesh, "glb")

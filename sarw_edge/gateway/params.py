@@ -22,6 +22,7 @@ from sarw_edge.gateway.payload import MAX_DEPTH
 from sarw_edge.params import check_file, check_folder, file_param
 from sarw_edge.protocol.codec import DEFAULT_LIMITS
 from sarw_edge.protocol.keys import check_id
+from sarw_edge.workspace.files import load_game, load_map
 
 
 def read_tokens_file(path: str) -> dict[str, str]:
@@ -81,6 +82,16 @@ def _check_tls_cert(value: str, p: GatewayParams) -> None:
 def _check_app_dir(value: str, p: GatewayParams) -> None:
     if value:
         check_folder(value, "app_dir")
+
+
+def _check_map(value: str, p: GatewayParams) -> None:
+    if value:
+        load_map(value)
+
+
+def _check_game(value: str, p: GatewayParams) -> None:
+    if value:
+        load_game(value)
 
 
 _COLOUR = re.compile(r"^#[0-9a-fA-F]{6}$")
@@ -172,6 +183,13 @@ class GatewayParams:
     model_timeout_s: float = 5.0
     #: GLB bytes of models the gateway keeps in memory, all together
     model_cache_bytes: int = 64 * 1024 * 1024
+    #: the room (a scenario's name or file, a map_server map, a mesh): its mesh
+    #: at ``GET /room.glb`` for the app of a headset whose world is ``map``
+    #: ("": none); a map_server map has no mesh to give
+    map: str = file_param("", _check_map, names=True)
+    #: the game: its drop zone in ``config.json`` for the app of a headset
+    #: whose world is ``map`` ("": none)
+    game: str = file_param("", _check_game, names=True)
 
     def __post_init__(self) -> None:
         # checked when the device file is loaded (``sarw-edge check``), not at start

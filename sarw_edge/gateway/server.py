@@ -77,6 +77,10 @@ EventSink = Callable[[list[Event]], None]
 ModelFetcher = Callable[[str, Callable[[ModelBlob | None], None]], None]
 
 log = logging.getLogger("sarw_edge.gateway")
+#: the websockets library's own log: each connection and HTTP answer at INFO,
+#: which a page's dozen file requests turn into noise; its warnings and errors stay
+ws_log = logging.getLogger("sarw_edge.gateway.websockets")
+ws_log.setLevel(logging.WARNING)
 
 
 @dataclass(frozen=True)
@@ -307,6 +311,7 @@ class WebSocketServer:
             max_size=cfg.max_message_bytes,
             max_queue=64,
             server_header="sarw-edge-gateway",
+            logger=ws_log,
         )
         self.port = int(next(iter(server.sockets)).getsockname()[1])
         self._started.set()

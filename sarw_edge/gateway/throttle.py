@@ -111,7 +111,9 @@ class RedactTokens(logging.Filter):
         return True
 
 
-def install_redaction(names: tuple[str, ...] = ("websockets", "websockets.server", "sarw_edge.gateway")) -> None:
+def install_redaction(
+    names: tuple[str, ...] = ("websockets", "websockets.server", "sarw_edge.gateway", "sarw_edge.gateway.websockets"),
+) -> None:
     """Put :class:`RedactTokens` on the loggers that may see a request line
     (filters on a logger do not reach its children, so each is named)."""
     for name in names:

@@ -11,6 +11,9 @@ request                                 answer
 ``GET /models/<sha256>.glb``            a model of the coordinator's store, as
                                         GLB (:class:`NeedModel`: the adapter
                                         fetches it, then :meth:`Site.model`)
+``GET /room.glb``                       the room's mesh in ``map`` (ROS axes),
+                                        where the gateway has one
+                                        (:class:`Room`)
 ======================================  ======================================
 
 ``HEAD`` is answered as ``GET`` without the body; other methods get 405.
@@ -23,7 +26,7 @@ when unchanged); a model is named by its hash, so its ``ETag`` is the hash
 and it is cached for a year (``immutable``), 304 on a matching
 ``If-None-Match`` without asking the bus.
 
-Where the gateway has tokens, ``config.json`` and ``models/`` need one (the
+Where the gateway has tokens, ``config.json``, ``models/`` and ``room.glb`` need one (the
 URL's ``?token=`` or ``Authorization: Bearer``, as the WebSocket): without
 it 401. ``/`` and the static files are open, so the page can ask for a
 token. Each answer says how its token check went (:class:`Auth`), for the
@@ -230,13 +233,30 @@ def package_reader() -> FileReader:
     return read
 
 
+@dataclass(frozen=True)
+class Room:
+    """What the app of a headset whose world is ``map`` (``in_map``) is told
+    of the room: its mesh (``glb``, in ``map``, ROS axes; empty: none), shown
+    in the desktop mode and published as the headset's spatial mesh when the
+    page is asked to (``?mesh=room``), and the game's drop zone
+    (``drop_zone``: ``center``, ``size``, ``height``, ``yaw_deg``; None:
+    none). A headset in a world of its own is told neither: where the room
+    is in that world is the alignment's to say, and the real room is in
+    view."""
+
+    glb: bytes = b""
+    drop_zone: dict[str, Any] | None = None
+    in_map: frozenset[str] = frozenset()
+
+
 @dataclass
 class Site:
     """The routing of one gateway's HTTP requests.
 
     ``tokens``/``token_humans`` as the server's (:class:`ServerConfig`);
     ``headsets`` the human ids the gateway serves; ``reach_m`` how close a
-    human must be to grab; ``colours`` agent id -> ``#rrggbb``."""
+    human must be to grab; ``colours`` agent id -> ``#rrggbb``; ``room``
+    the room and game a headset in ``map`` is shown."""
 
     workspace: str
     headsets: tuple[str, ...] = ()
@@ -245,6 +265,7 @@ class Site:
     reach_m: float = 1.0
     colours: dict[str, str] = field(default_factory=dict)
     files: FileReader = field(default_factory=package_reader)
+    room: Room = field(default_factory=Room)
 
     def route(self, req: HttpRequest) -> Answer | NeedModel:
         head = req.method == "HEAD"
@@ -274,7 +295,23 @@ class Site:
             if _etag_matches(req.if_none_match, f'"{h}"'):
                 return Answer(304, (("ETag", f'"{h}"'), ("Cache-Control", MODEL_CACHE_CONTROL)), b"", auth)
             return NeedModel(h, head, auth)
+        if path == "/room.glb":
+            return self._room(req, head)
         return _text(404, "not found\n", head)
+
+    def _room(self, req: HttpRequest, head: bool) -> Answer:
+        auth, _ = self._auth(req)
+        if auth is Auth.FAILED:
+            return _text(401, "missing or wrong token\n", head, auth)
+        glb = self.room.glb
+        if not glb:
+            return _text(404, "this gateway has no room mesh (its params.map)\n", head, auth)
+        etag = f'"{hashlib.sha256(glb).hexdigest()[:32]}"'
+        cache = (("ETag", etag), ("Cache-Control", "no-cache"))
+        if _etag_matches(req.if_none_match, etag):
+            return Answer(304, cache, b"", auth)
+        headers = (("Content-Type", GLB_TYPE), ("Content-Length", str(len(glb))), *cache)
+        return Answer(200, headers, b"" if head else glb, auth)
 
     # ------------------------------------------------------------------ models
 
@@ -310,6 +347,9 @@ class Site:
             "token_required": bool(self.tokens),
             "reach_m": self.reach_m,
             "colours": dict(self.colours),
+            "map_worlds": sorted(self.room.in_map),
+            "room": "/room.glb" if self.room.glb else None,
+            "drop_zone": self.room.drop_zone,
         }
 
     def _auth(self, req: HttpRequest) -> tuple[Auth, str | None]:

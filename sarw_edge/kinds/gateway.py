@@ -83,6 +83,7 @@ from sarw_edge.gateway.params import GatewayParams, check_files, headset_tokens
 from sarw_edge.gateway.passthrough import PassThrough
 from sarw_edge.gateway.payload import dumps
 from sarw_edge.gateway.remote_services import ServiceRelay
+from sarw_edge.gateway.room import room_view
 from sarw_edge.gateway.rosmsg import StampedPose
 from sarw_edge.gateway.server import InlineRunner, ServerConfig, WebSocketServer
 from sarw_edge.gateway.web import Site, folder_reader, package_reader
@@ -205,6 +206,7 @@ class Gateway(Node[GatewayParams]):
                 reach_m=p.reach_m,
                 colours=dict(p.colours),
                 files=folder_reader(Path(p.app_dir)) if p.app_dir else package_reader(),
+                room=room_view(p),
             )
             self.server = WebSocketServer(self.hub, cfg, self.clock.now, self._post_events, site, self.fetch_model)
             self.runner = self.server

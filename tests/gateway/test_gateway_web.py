@@ -11,13 +11,17 @@ import pytest
 from sarw_edge.data.models import game_model_bytes
 from sarw_edge.errors import ModelError
 from sarw_edge.gateway.glb import as_glb
+from sarw_edge.gateway.mapping import HeadsetParams
 from sarw_edge.gateway.offers import OfferBook, OfferNote
+from sarw_edge.gateway.params import GatewayParams
+from sarw_edge.gateway.room import room_view
 from sarw_edge.gateway.web import (
     Answer,
     Auth,
     GlbCache,
     HttpRequest,
     NeedModel,
+    Room,
     Site,
     folder_reader,
     package_reader,
@@ -133,6 +137,9 @@ def test_config_json_with_and_without_tokens() -> None:
         "token_required": False,
         "reach_m": 0.8,
         "colours": {"r1": "#ff0000"},
+        "map_worlds": [],
+        "room": None,
+        "drop_zone": None,
     }
     site = _site(tokens=("any", "alice-t"), token_humans=(("alice-t", frozenset({"alice"})),))
     assert _get(site, "/").auth is Auth.OPEN  # the page is open
@@ -164,6 +171,39 @@ def test_models_by_hash_need_a_token_and_a_well_formed_hash() -> None:
     assert site.model_unusable(need, "does not load").status == 502
     head = site.model(NeedModel(TOMATO, True), b"12345")
     assert head.body == b"" and _header(head, "Content-Length") == "5"
+
+
+def test_a_headset_in_map_is_given_the_room_and_the_drop_zone_one_in_its_own_world_neither() -> None:
+    params = GatewayParams(
+        headsets=[HeadsetParams(human_id="alice", world_frame="map"), HeadsetParams(human_id="bob")],
+        map="paper-1h1r",
+        game="paper-1h1r",
+    )
+    room = room_view(params)
+    assert room.in_map == frozenset({"alice"})
+    assert room.drop_zone == {
+        "name": "table",
+        "center": [1.0, -1.3],
+        "size": [1.2, 0.7],
+        "height": 0.75,
+        "yaw_deg": 0.0,
+    }
+    mesh = load_model(room.glb, "glb")
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    assert lo[2] == pytest.approx(-0.02, abs=1e-3) and hi[2] > 2.0  # z up, in map: the floor to the ceiling
+    site = _site(tokens=("t",), room=room)
+    config = json.loads(_get(site, "/app/config.json?token=t").body)
+    assert config["map_worlds"] == ["alice"] and config["room"] == "/room.glb"
+    assert config["drop_zone"] == room.drop_zone
+    assert _get(site, "/room.glb").status == 401
+    glb = _get(site, "/room.glb?token=t")
+    assert glb.status == 200 and glb.body == room.glb and _header(glb, "Content-Type") == "model/gltf-binary"
+    etag = _header(glb, "ETag")
+    assert etag is not None and _get(site, "/room.glb?token=t", if_none_match=etag).status == 304
+    # nobody in map: nothing of the room is given
+    assert room_view(GatewayParams(headsets=[HeadsetParams(human_id="bob")], map="paper-1h1r")) == Room()
+    none = _site()
+    assert _get(none, "/room.glb").status == 404 and json.loads(_get(none, "/app/config.json").body)["room"] is None
 
 
 def test_the_glb_cache_is_bounded_by_bytes_least_recently_served_first() -> None:

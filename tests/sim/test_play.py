@@ -252,5 +252,5 @@ def test_play_yaml_checks_and_starts_every_node_and_prints_where_to_play(tmp_pat
     assert len(ids) == 7
     for nid in ids:
         assert re.search(rf"\[{nid}\] .* incarnation \w+ running", out), (nid, out[-3000:])
-    assert f"open http://127.0.0.1:{wport}/?human=p1 to play" in out
+    assert f"open http://127.0.0.1:{wport}/?human=p1&mesh=room to play" in out
     assert "Traceback" not in out
