@@ -77,10 +77,23 @@ EventSink = Callable[[list[Event]], None]
 ModelFetcher = Callable[[str, Callable[[ModelBlob | None], None]], None]
 
 log = logging.getLogger("sarw_edge.gateway")
-#: the websockets library's own log: each connection and HTTP answer at INFO,
-#: which a page's dozen file requests turn into noise; its warnings and errors stay
+
+
+class _DemoteInfo(logging.Filter):
+    """The websockets library logs each connection and HTTP answer at INFO,
+    which a page's dozen file requests turn into noise: those become DEBUG
+    (shown where debug logging is on); its warnings and errors stay."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno == logging.INFO:
+            record.levelno, record.levelname = logging.DEBUG, "DEBUG"
+            return ws_log.isEnabledFor(logging.DEBUG)
+        return True
+
+
+#: the logger the websockets server writes to
 ws_log = logging.getLogger("sarw_edge.gateway.websockets")
-ws_log.setLevel(logging.WARNING)
+ws_log.addFilter(_DemoteInfo())
 
 
 @dataclass(frozen=True)

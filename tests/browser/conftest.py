@@ -13,7 +13,10 @@ import pytest
 from tests.browser.support import browser, skip_reason
 
 
-@pytest.fixture(scope="session")
+# the package's tests share one browser; Playwright's sync API runs an event
+# loop in this thread while it is open, so it is closed before other packages
+# (their asyncio.run would find that loop running)
+@pytest.fixture(scope="package")
 def chromium() -> Iterator[Any]:
     why = skip_reason()
     if why is not None:

@@ -97,6 +97,9 @@ def test_config_json(world: Any) -> None:
         "token_required": False,
         "reach_m": 0.7,
         "colours": {},
+        "map_worlds": [],
+        "room": None,
+        "drop_zone": None,
     }
 
 
