@@ -163,6 +163,7 @@ def test_the_page_offers_ar_and_enters_an_immersive_ar_session(xr: XR) -> None:
     assert status["sessionActive"] is True and status["sessionMode"] == "immersive-ar", status
     assert "local-floor" in status["enabledFeatures"], status
     assert button.is_hidden()  # one session at a time
+    assert x.page.locator("#help").is_hidden()  # the keys and the mouse are the desktop mode's
     assert "· ar" in x.page.locator("#status").inner_text()
     no_errors(x)
 
@@ -240,6 +241,7 @@ def test_the_end_of_the_session_goes_back_to_desktop(xr: XR) -> None:
     assert remote(x, "end_session")["success"] is True
     wait_page(x, "() => window.sarwApp.state.mode === 'desktop'")
     x.page.locator("#enter-ar").wait_for(state="visible", timeout=5000)
+    assert x.page.locator("#help").is_visible()
     # the desktop controls have the head again (where they left it: the start, at eye height), and walk it
     wait_page(x, "() => Math.abs(window.sarwApp.state.head[2] - 1.6) < 1e-6")
     before = state(x)["head"]

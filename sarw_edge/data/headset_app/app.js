@@ -495,12 +495,14 @@ class App {
           this.scene.setMode("desktop");
           this.controls.enabled = true;
           this.hud.arButton.hidden = false;
+          if (this.hud.help) this.hud.help.hidden = false;
           this.showStatus();
         },
       });
       this.mode = "ar";
       this.scene.setMode("ar");
       this.controls.enabled = false;
+      if (this.hud.help) this.hud.help.hidden = true;
       this.showStatus();
     } catch (err) {
       this.hud.arButton.hidden = false;

@@ -36,6 +36,8 @@ export class Hud {
     this.eventsEl = /** @type {HTMLElement} */ (root.querySelector("#events"));
     this.toastEl = /** @type {HTMLElement} */ (root.querySelector("#toast"));
     this.arButton = /** @type {HTMLButtonElement} */ (root.querySelector("#enter-ar"));
+    /** @type {HTMLElement | null} the desktop mode's keys and mouse, hidden in AR */
+    this.help = root.querySelector("#help");
     /** @type {ReturnType<typeof setTimeout> | null} */
     this.toastTimer = null;
     this.lastHint = "";
