@@ -14,8 +14,6 @@ The tests of this module run in order on one page, as one person plays."""
 from __future__ import annotations
 
 import math
-import os
-import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -180,8 +178,6 @@ def test_walk_grab_carry_onto_the_table_and_put_down(game: Game, tmp_path: Path)
     assert "collected bottle h1" in g.page.locator("#events").inner_text()
     shot = tmp_path / SCREENSHOTS
     g.page.screenshot(path=str(shot))
-    if os.environ.get("SARW_WRITE_SCREENSHOT"):  # docs/headset-app.png is this one
-        shutil.copyfile(shot, Path(__file__).resolve().parents[2] / "docs" / "headset-app.png")
 
 
 def test_a_refused_grab_is_shown(game: Game) -> None:
