@@ -26,7 +26,10 @@ claim or an accept the ``owner``). A hand-over is the coordinator's atomic
 transfer (``coord/offer/<id>/<holder>``, ``coord/accept/<id>/<taker>``): the
 hologram stays its holder's until the one it is offered to accepts. Spawns and removals go through the coordinator
 (``coord/upload/<hash>`` for a mesh it does not have, then
-``coord/spawn/<id>`` / ``coord/remove/<id>``, journaled before the reply); a
+``coord/spawn/<id>/<actor>`` / ``coord/remove/<id>/<actor>``, journaled before
+the reply); the actor is the connection's human, else the connection itself
+(``<node_id>.c<client>``, an agent that never holds a hologram), the only
+agents the access rules let this gateway spawn and remove as. A
 spawn's pose is in the headset's own world frame and axes, turned into
 ``map`` with that headset's newest alignment.
 """
@@ -181,7 +184,11 @@ class WorkspaceServices:
             raise
 
     def _actor(self, ev: ServiceRequested) -> str:
-        """Who a spawn or removal is recorded as (any authenticated connection may do both)."""
+        """Who a spawn or removal acts as (any authenticated connection may do
+        both): the connection's human, else the connection itself,
+        ``<node_id>.c<client>``. The key names it (``coord/remove/<id>/<actor>``),
+        and the access rules allow this gateway's humans and ``<node_id>.c$*``
+        only, so a removal of a hologram someone else holds is refused."""
         return self.node.human_of(ev.client) or f"{self.node.node_id}.c{ev.client}"
 
     def _agent(self, ev: ServiceRequested, given: str, hologram_id: str) -> str:
@@ -282,16 +289,17 @@ class WorkspaceServices:
             if not any(isinstance(f, Reply) and f.ok for _, f in replies):
                 self._acked(ev, replies, id=holo)
                 return
-            self.node.request(self.node.key("coord.spawn", hologram_id=holo), spawn, spawned)
+            self.node.request(self.node.key("coord.spawn", hologram_id=holo, agent_id=agent), spawn, spawned)
 
         blob = ModelBlob(self.node.header(stream="upload"), model_hash, fmt, data)
         self.node.request(self.node.key("coord.upload", model_hash=model_hash), blob, uploaded)
 
     def _remove(self, ev: ServiceRequested, args: dict[str, Any]) -> None:
         holo = self._hologram_id(args["id"], "id")
-        rm = HologramRemove(self.node.header(stream="remove"), holo, self._actor(ev))
+        agent = self._actor(ev)
+        rm = HologramRemove(self.node.header(stream="remove"), holo, agent)
         done: Callable[[list[tuple[str, Frame]]], None] = lambda replies: self._acked(ev, replies)  # noqa: E731
-        self.node.request(self.node.key("coord.remove", hologram_id=holo), rm, done)
+        self.node.request(self.node.key("coord.remove", hologram_id=holo, agent_id=agent), rm, done)
 
     def _acked(self, ev: ServiceRequested, replies: list[tuple[str, Frame]], **more: Any) -> None:
         """The coordinator's Reply as the service's answer."""

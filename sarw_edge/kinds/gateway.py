@@ -129,8 +129,11 @@ class Gateway(Node[GatewayParams]):
             "coord.release(agent_id={headsets.human_id})",
             "coord.offer(agent_id={headsets.human_id})",
             "coord.accept(agent_id={headsets.human_id})",
-            "coord.spawn",
-            "coord.remove",
+            # spawns and removals as the connection's human, else as the connection itself
+            "coord.spawn(agent_id={headsets.human_id})",
+            "coord.spawn(agent_id={@node}.c$*)",
+            "coord.remove(agent_id={headsets.human_id})",
+            "coord.remove(agent_id={@node}.c$*)",
             "coord.upload",
             "model",
             "ros.service",

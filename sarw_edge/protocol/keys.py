@@ -1,9 +1,9 @@
 """Every key expression of the workspace, built and parsed in one place.
 
 Layout (``<ws>`` the workspace id; ids match ``[A-Za-z0-9_.~-]+``). Claims,
-releases and moves carry the acting agent in their key, so access rules can
-say who may act as whom, and the coordinator refuses a frame whose
-``agent_id`` differs from its key's::
+releases, hand-overs, spawns, removals and moves carry the acting agent in
+their key, so access rules can say who may act as whom, and a frame whose
+``agent_id`` differs from its key's is refused before any node sees it::
 
     sarw/<ws>/human/<human_id>/head            HeadPose in the headset's world
     sarw/<ws>/human/<human_id>/head_map        HeadPose in map (after alignment)
@@ -34,8 +34,8 @@ say who may act as whom, and the coordinator refuses a frame whose
     sarw/<ws>/coord/release/<hologram_id>/<agent_id>   queryable: OwnershipRelease -> Reply
     sarw/<ws>/coord/offer/<hologram_id>/<agent_id>     queryable: OwnershipOffer (by the holder) -> Reply
     sarw/<ws>/coord/accept/<hologram_id>/<agent_id>    queryable: OwnershipAccept (by the one offered it) -> Grant | Refusal
-    sarw/<ws>/coord/spawn/<hologram_id>        queryable: HologramSpawn -> Reply
-    sarw/<ws>/coord/remove/<hologram_id>       queryable: HologramRemove -> Reply
+    sarw/<ws>/coord/spawn/<hologram_id>/<agent_id>     queryable: HologramSpawn (by the agent named) -> Reply
+    sarw/<ws>/coord/remove/<hologram_id>/<agent_id>    queryable: HologramRemove (by the agent named) -> Reply
     sarw/<ws>/coord/snapshot                   queryable: -> HologramStates(snapshot)
     sarw/<ws>/coord/reset                      queryable: TableReset -> Reply (the preloaded holograms back at their start)
     sarw/<ws>/coord/ownership/<hologram_id>    OwnershipGrant | OwnershipRelease events
@@ -99,8 +99,8 @@ STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
         ("ownership_claim", "ownership_grant", "ownership_refusal"),
     ),
     "coord.release": ("coord/release/{hologram_id}/{agent_id}", ("ownership_release", "reply")),
-    "coord.spawn": ("coord/spawn/{hologram_id}", ("hologram_spawn", "reply")),
-    "coord.remove": ("coord/remove/{hologram_id}", ("hologram_remove", "reply")),
+    "coord.spawn": ("coord/spawn/{hologram_id}/{agent_id}", ("hologram_spawn", "reply")),
+    "coord.remove": ("coord/remove/{hologram_id}/{agent_id}", ("hologram_remove", "reply")),
     "coord.snapshot": ("coord/snapshot", ("hologram_states",)),
     "coord.reset": ("coord/reset", ("table_reset", "reply")),
     "coord.offer": ("coord/offer/{hologram_id}/{agent_id}", ("ownership_offer", "reply")),

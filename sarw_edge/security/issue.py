@@ -105,6 +105,8 @@ def make_certs(
     policy = Policy(workspace)
     for d in devs:
         policy.devices[d.device] = device_rules(d)
+    policy.check_agents()
+    for d in devs:
         key, cert = issue(ca_key, ca_cert, Identity(d.device, d.role or "", workspace, _hosts(d)), days)
         certs.write(d.device, key, cert)
         report.issued.append(d.device)

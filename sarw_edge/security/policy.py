@@ -47,7 +47,9 @@ from sarw_edge.protocol import keys
 
 ANY = "any"
 OWN = "own"
-#: only with the acting agent bound to the device's own (claims, releases, moves)
+#: only with the acting agent bound to the device's own (claims, releases,
+#: hand-overs, moves, spawns and removals): a parameter's ids, or ids a node
+#: names after itself (``<node_id>.<...>$*``: a gateway's connections)
 AGENT = "own agent_id"
 INSPECT = "inspect"
 
@@ -119,9 +121,10 @@ ROLES: dict[str, Ceiling] = {
             "model": ANY,
             "ros.service": ANY,
             "game.state": ANY,
-            # /sarw/spawn_hologram, /sarw/remove_hologram (any hologram id)
-            "coord.spawn": ANY,
-            "coord.remove": ANY,
+            # /sarw/spawn_hologram, /sarw/remove_hologram (any hologram id), as
+            # the gateway's humans or its connections
+            "coord.spawn": AGENT,
+            "coord.remove": AGENT,
             "coord.upload": ANY,
         },
         Action.ANSWER: {"ros.service": ANY},
@@ -208,13 +211,26 @@ def _allowed(ceiling: dict[str, str], stream: str) -> str | None:
     return None
 
 
-def _wild_ids(stream: str, key: str, names: list[str]) -> list[str]:
-    """Which of the ids ``names`` are wildcards in ``key`` (a key expression of ``stream``)."""
+def named_after(chunk: str, node_id: str) -> bool:
+    """Whether ``chunk`` is a pattern of ids the node ``node_id`` names after
+    itself (``<node_id>.<literal>$*``: ``gw.c$*``, a gateway's connections)."""
+    return (
+        "*" not in node_id
+        and chunk.startswith(f"{node_id}.")
+        and chunk.endswith("$*")
+        and "*" not in chunk[: -len("$*")]
+    )
+
+
+def _wild_ids(stream: str, key: str, names: list[str], node_id: str = "") -> list[str]:
+    """Which of the ids ``names`` are wildcards in ``key`` (a key expression of
+    ``stream``); with ``node_id``, a pattern of ids named after that node
+    (:func:`named_after`) is its own, no wildcard."""
     chunks = key.split("/")[2:]  # after sarw/<ws>
     out = []
     for i, tchunk in enumerate(keys.STREAMS[stream][0].split("/")):
         name = tchunk.strip("{}") if tchunk.startswith("{") else ""
-        if name in names and (i >= len(chunks) or "*" in chunks[i]):
+        if name in names and (i >= len(chunks) or ("*" in chunks[i] and not named_after(chunks[i], node_id))):
             out.append(name)
     return out
 
@@ -239,7 +255,7 @@ def node_rules(
             if allowed in (OWN, AGENT):
                 names = _stream_ids(entry.stream) if allowed == OWN else ["agent_id"]
                 for k in got:
-                    wild = _wild_ids(entry.stream, k, names)
+                    wild = _wild_ids(entry.stream, k, names, node_id if allowed == AGENT else "")
                     if wild:
                         raise ConfigError(
                             f"{where}: {action.value} {k}: role {role!r} {action.value} {entry.stream} only for its "
@@ -333,6 +349,29 @@ class Policy:
             sort_keys=True,
         )
 
+    def check_agents(self) -> None:
+        """Raise :class:`ConfigError` where a device's pattern of agents named
+        after a node (``gw.c$*``, :func:`named_after`) takes in an agent a
+        device names outright (a robot or a human called ``gw.c1``): that
+        device could act as that agent."""
+        named: dict[str, str] = {}
+        patterns: dict[str, str] = {}
+        for device, dr in sorted(self.devices.items()):
+            for action in (Action.PUBLISH, Action.QUERY):
+                for k in dr.rules.get(action, []):
+                    agent = _agent_chunk(k)
+                    if agent is None or agent == "*":
+                        continue
+                    (patterns if "*" in agent else named).setdefault(agent, device)
+        for pat, device in sorted(patterns.items()):
+            for agent, other in sorted(named.items()):
+                if keys.includes(pat, agent):
+                    raise ConfigError(
+                        f"policy: device {device!r} acts as the agents {pat}, which take in {other!r}'s agent "
+                        f"{agent!r}: rename that agent (ids named after a node are that node's)",
+                        field="agent_id",
+                    )
+
     @staticmethod
     def from_json(text: str, where: str = "policy.json") -> Policy:
         try:
@@ -345,6 +384,20 @@ class Policy:
         if not isinstance(devices, dict):
             raise SecurityError(f"{where}: devices: expected a mapping")
         return Policy(data["workspace"], {k: DeviceRules.from_dict(k, v) for k, v in devices.items()})
+
+
+#: the streams that name their acting agent, as their templates' chunks
+_AGENT_STREAMS = [t.split("/") for t, _ in keys.STREAMS.values() if "{agent_id}" in t]
+
+
+def _agent_chunk(key: str) -> str | None:
+    """The agent chunk of a rule's key expression on a stream that names its
+    acting agent (``coord/remove/*/alice``: ``alice``), else None."""
+    chunks = key.split("/")[2:]  # after sarw/<ws>
+    for tmpl in _AGENT_STREAMS:
+        if len(tmpl) == len(chunks) and all(t.startswith("{") or t == c for t, c in zip(tmpl, chunks, strict=True)):
+            return chunks[tmpl.index("{agent_id}")]
+    return None
 
 
 def _rule(rid: str, messages: list[str], flows: list[str], key_exprs: list[str]) -> dict[str, Any]:

@@ -85,7 +85,7 @@ def test_a_fresh_journal_takes_the_preload_an_existing_one_wins(tmp_path: Path) 
     probe = ls.network.endpoint(WS, "probe")
     got: list[Reply] = []
     probe.request(
-        keys.key(WS, "coord.remove", hologram_id="h"),
+        keys.key(WS, "coord.remove", hologram_id="h", agent_id="op"),
         HologramRemove(Header(), "h", "op"),
         lambda rs: got.extend(f for _, f in rs if isinstance(f, Reply)),
     )

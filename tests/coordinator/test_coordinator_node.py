@@ -18,6 +18,7 @@ from sarw_edge.protocol.frames import (
     HologramMove,
     HologramMoves,
     HologramPose,
+    HologramRemove,
     HologramSpawn,
     HologramStates,
     ModelBlob,
@@ -165,14 +166,14 @@ def test_late_joiner_gets_snapshot_model_bytes_and_upload_spawn() -> None:
     data = export_mesh(trimesh.creation.box((0.2, 0.2, 0.2)), "glb")
     mh = content_hash(data)
     spawn = HologramSpawn(Header(), "box1", "late", mh, Pose((2.0, 0.0, 0.0)))
-    (_, r1) = late.query(keys.key(WS, "coord.spawn", hologram_id="box1"), spawn)[0]
+    (_, r1) = late.query(keys.key(WS, "coord.spawn", hologram_id="box1", agent_id="late"), spawn)[0]
     assert isinstance(r1, Reply) and not r1.ok and "unknown_model" in r1.reason
     bad = ModelBlob(Header(), mh, "glb", data + b"x")
     (_, r2) = late.query(keys.key(WS, "coord.upload", model_hash=mh), bad)[0]
     assert isinstance(r2, Reply) and not r2.ok
     (_, r3) = late.query(keys.key(WS, "coord.upload", model_hash=mh), ModelBlob(Header(), mh, "glb", data))[0]
     assert isinstance(r3, Reply) and r3.ok
-    (_, r4) = late.query(keys.key(WS, "coord.spawn", hologram_id="box1"), spawn)[0]
+    (_, r4) = late.query(keys.key(WS, "coord.spawn", hologram_id="box1", agent_id="late"), spawn)[0]
     assert isinstance(r4, Reply) and r4.ok
     ls.settle()
     drain(ls)
@@ -192,6 +193,29 @@ def test_keepalive_republishes_the_table_and_bad_requests_are_counted() -> None:
     late = ls.network.endpoint(WS, "late")
     assert late.query(keys.key(WS, "coord.claim", hologram_id="h", agent_id="x")) == []  # no payload
     assert coord.rejections.total == 1
+
+
+def test_a_removal_acts_as_the_agent_in_its_key() -> None:
+    """A removal on alice's key whose frame names the holder r1 is refused by
+    the bus before the coordinator sees it (counted, ``key_id``), and one as
+    alice herself is refused by the coordinator: r1 holds the hologram, which
+    stays r1's."""
+    ls = Lockstep(WS)
+    coord = ls.add(CoordinatorNode, "coord", coordinator_params())
+    ls.add(Claimer, "r1", {"hologram": "h", "kind": "robot"})
+    ls.run_until(1.0)
+    drain(ls)
+    assert coord.core.owner("h") == "r1"
+    gw = ls.network.endpoint(WS, "gateway")
+    as_alice = keys.key(WS, "coord.remove", hologram_id="h", agent_id="alice")
+    assert as_alice == f"sarw/{WS}/coord/remove/h/alice"
+    assert gw.query(as_alice, HologramRemove(Header(), "h", "r1")) == []
+    assert coord.rejections.counts == {"key_id": 1}
+    ((_, refused),) = gw.query(as_alice, HologramRemove(Header(), "h", "alice"))
+    assert isinstance(refused, Reply) and not refused.ok and refused.reason == "held by 'r1'"
+    assert "removes" not in coord.core.counters and coord.core.counters["removes_refused"] == 1
+    st = coord.core.state("h")
+    assert st is not None and st.owner == "r1" and not st.removed
 
 
 def test_batched_moves_apply_only_from_holders() -> None:

@@ -159,7 +159,7 @@ def test_coordinator_killed_mid_carry_restarts_intact(net: tuple[int, ZenohBus],
         assert snap is not None
         model_hash = snap["h"].model_hash
         spawn = HologramSpawn(Header(), "g", "tester", model_hash, Pose((3.0, 1.0, 0.0)))
-        ((_, ack),) = bus.query(keys.key(WS, "coord.spawn", hologram_id="g"), spawn, timeout=5.0)
+        ((_, ack),) = bus.query(keys.key(WS, "coord.spawn", hologram_id="g", agent_id="tester"), spawn, timeout=5.0)
         assert isinstance(ack, Reply) and ack.ok
 
         claimer = spawn_node("claimer", "r1", port, {"hologram": "h", "speed": 0.3}, workspace=WS)

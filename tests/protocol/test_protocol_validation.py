@@ -21,6 +21,7 @@ from sarw_edge.protocol import (
     encoding_for,
     from_json,
     from_plain,
+    keys,
     schema_hint,
     to_json,
     to_plain,
@@ -371,6 +372,19 @@ def test_key_id_must_match_frame_id() -> None:
         decode_sample("sarw/lab/robot/alice/pose", data)
     with pytest.raises(KeyExprError):
         decode_sample("elsewhere/lab/human/alice/head", data)
+
+
+@pytest.mark.parametrize(("schema", "stream"), [("hologram_spawn", "coord.spawn"), ("hologram_remove", "coord.remove")])
+def test_a_spawn_or_removal_acts_as_the_agent_in_its_key(schema: str, stream: str) -> None:
+    frame = EX[schema]
+    data = encode(frame)
+    own = keys.key("lab", stream, hologram_id="cube", agent_id="bot1")
+    assert own.endswith("/cube/bot1") and decode_sample(own, data) == frame
+    with pytest.raises(ValidationError) as info:
+        decode_sample(keys.key("lab", stream, hologram_id="cube", agent_id="alice"), data)
+    assert info.value.cause == "key_id" and info.value.field == "agent_id"
+    with pytest.raises(KeyExprError, match="needs id 'agent_id'"):
+        keys.key("lab", stream, hologram_id="cube")
 
 
 def test_batched_states_checked_against_the_key() -> None:

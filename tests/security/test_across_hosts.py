@@ -6,7 +6,8 @@ runs on one machine with the insecure profile.
 
 The tests share one lab and run in order: the game (with a 10 s partition
 of the robot's host in the middle), then the attacks against the same
-running devices."""
+running devices (a robot's hologram that the gateway's certificate cannot
+remove among them)."""
 
 from __future__ import annotations
 
@@ -242,6 +243,52 @@ def test_a_robot_certified_as_r1_acting_as_r2_reaches_nobody(the_lab: Lab) -> No
     for w in seen.values():
         assert w.frames(lambda o: o["key"].endswith("/holograms/state"))
     assert len(seen["coord"].frames(lambda o: "/health/" in o["key"] and o["frame"]["kind"] == "forge")) >= 2 * 5
+
+
+def test_the_gateways_certificate_cannot_remove_what_a_robot_holds(the_lab: Lab) -> None:
+    """robot1 (through its own router) holds a hologram as r1 again, one its
+    robot agent carried in the game (so the agent leaves the hold alone);
+    with the gateway's certificate, straight to the coordinator over TLS, a
+    removal as r1 is not let in, and one on the key of the gateway's h1
+    naming r1 is refused by the coordinator's bus: neither is answered, and
+    the hologram stays r1's."""
+    lb = the_lab
+    assert lb.game is not None
+    carried = sorted(
+        {
+            f["hologram_id"]
+            for f in ownership(lb.game)
+            if f["header"]["schema"] == "ownership_grant" and f["agent_id"] == "r1"
+        },
+        key=lambda h: h == "apple",  # the headset's test below claims the apple
+    )
+    assert carried, "r1 held nothing in the game"
+    hid = carried[0]
+    holder = lb.spawn(
+        "robot",
+        forge("claim_as_r1", "--hologram", hid, "--count", "1", "--hold", "--connect", ENDPOINTS["robot"]),
+        "forge-holder",
+    )
+    try:
+        # started at once, it sends when the table shows the hologram r1's
+        direct = ["--connect", COORD_TLS, "--tls", str(lb.certs), "--identity", "hololens-gw", "--wait", "30"]
+        attacks = ("remove_as_r1", "remove_h1_naming_r1")
+        done = lb.run(
+            "gw", forge(*attacks, "--hologram", hid, "--count", "1", "--after-holder", "r1", "--snapshot", *direct)
+        )
+        assert done.stdout, done.stderr
+        assert wait(lambda: '"answers"' in process_log(holder), 30), process_log(holder)
+        held = json.loads(next(ln for ln in process_log(holder).splitlines() if '"answers"' in ln))
+        assert held["replies"] == ["ownership_grant"], held
+        out = json.loads(done.stdout.splitlines()[-1])
+        assert out["linked"] is True and out["holder_before"] == "r1", done.stdout + done.stderr
+        assert out["answers"] == {f"sarw/lab/coord/remove/{hid}/r1": 0, f"sarw/lab/coord/remove/{hid}/h1": 0}, out
+        assert out["holders"].get(hid) == "r1", (out, [f for f in ownership(lb.game) if f["hologram_id"] == hid][-3:])
+        # the one naming r1 reached the coordinator, whose bus refused it
+        refused = f"rejected input on sarw/lab/coord/remove/{hid}/h1 [key_id]"
+        assert wait(lambda: refused in lb.log("coord"), 5), lb.log("coord")[-3000:]
+    finally:
+        lb.stop(holder)
 
 
 def test_a_forged_state_with_a_huge_version_is_refused_by_mirrors(the_lab: Lab) -> None:

@@ -135,6 +135,10 @@ def drive_gateway(ls: Lockstep) -> None:
     mesh = {**spawn, "model": "", "mesh_b64": mesh_b64, "mesh_format": "glb"}
     send(run, c, op="call_service", service="/sarw/spawn_hologram", id="s2", args=mesh)
     send(run, c, op="call_service", service="/sarw/remove_hologram", id="r", args={"id": "no-such-hologram"})
+    # the same from a connection that speaks for no human: as the connection itself
+    bare = run.connect()
+    send(run, bare, op="call_service", service="/sarw/spawn_hologram", id="s3", args=spawn)
+    send(run, bare, op="call_service", service="/sarw/remove_hologram", id="r2", args={"id": "no-such-hologram"})
     # a hand-over's two halves, refused (nobody offered h1 that hologram, h1 holds nothing)
     send(run, c, op="call_service", service="/sarw/accept", id="acc", args={"hologram_id": holo})
     send(run, c, op="call_service", service="/sarw/offer", id="off", args={"hologram_id": holo, "to_agent": "r1"})

@@ -13,7 +13,7 @@ from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
 from sarw_edge.errors import ConfigError
 from sarw_edge.node.uses import Action, Uses
 from sarw_edge.protocol import keys
-from sarw_edge.protocol.frames import Header, HologramStates, Pose, RobotPose
+from sarw_edge.protocol.frames import Header, HologramRemove, HologramStates, Pose, RobotPose
 from sarw_edge.runtime.device import load_device, parse_device
 from sarw_edge.security.policy import Policy, access_control, device_rules, minimal, node_rules
 from tests.support.procs import REPO, copy_lab, free_port, wait_for
@@ -60,6 +60,70 @@ def test_hand_overs_are_bound_to_the_devices_own_agents() -> None:
     assert not any(k.startswith("sarw/lab/coord/accept/") and k.endswith("/robot1") for k in gateway)
     with pytest.raises(ConfigError, match="own agent_id"):
         node_rules(Uses(queries=("coord.offer",)), "lab", None, "r1", "n", "robot")
+
+
+def test_a_gateway_spawns_and_removes_as_its_own_agents_only() -> None:
+    """The lab gateway's rules (and the access control made of them) let it
+    remove as its headsets' humans and its own connections, never as a robot;
+    spawns the same."""
+    p = lab_policy()
+    gateway = p.devices["hololens-gw"].rules[Action.QUERY]
+    acl = access_control(p, "coordinator")
+    rules = {r["id"]: r for r in acl["rules"]}
+    (pol,) = [x for x in acl["policies"] if x["id"] == "device:hololens-gw"]
+    # what the coordinator's router lets in from the gateway's link: its queries
+    asks = [
+        k
+        for rid in pol["rules"]
+        if rid != "declarations" and "query" in rules[rid]["messages"] and "ingress" in rules[rid]["flows"]
+        for k in rules[rid]["key_exprs"]
+    ]
+    for stream in ("coord.remove", "coord.spawn"):
+        for agent, allowed in (("alice", True), ("bob", True), ("gateway.c3", True), ("robot1", False), ("r1", False)):
+            key = keys.key("lab", stream, hologram_id="cube", agent_id=agent)
+            assert any(keys.includes(k, key) for k in gateway) is allowed, (key, gateway)
+            assert any(keys.includes(k, key) for k in asks) is allowed, (key, asks)
+        assert not any(keys.includes(k, keys.key("lab", stream, hologram_id="cube", agent_id="gateway")) for k in asks)
+    # the role bounds them to the device's own agents
+    with pytest.raises(ConfigError, match="only for its own agent_id"):
+        node_rules(Uses(queries=("coord.remove",)), "lab", None, "gw", "g", "gateway")
+    with pytest.raises(ConfigError, match="only for its own agent_id"):
+        node_rules(Uses(queries=("coord.remove(agent_id=r$*)",)), "lab", None, "gw", "g", "gateway")
+    got = node_rules(Uses(queries=("coord.remove(agent_id={@node}.c$*)",)), "lab", None, "gw", "g", "gateway")
+    assert got[Action.QUERY] == ["sarw/lab/coord/remove/*/g.c$*"]
+
+
+def test_certs_refuse_an_agent_named_after_another_devices_node() -> None:
+    """A robot whose id falls in the gateway's pattern of its connections
+    (``gateway.c$*``) could be removed as by the gateway: the policy is refused."""
+    p = lab_policy()
+    p.check_agents()
+    robot = p.devices["robot1"]
+    robot.rules[Action.QUERY] = [k.replace("/robot1", "/gateway.c1") for k in robot.rules[Action.QUERY]]
+    with pytest.raises(ConfigError, match=r"'gateway\.c1'"):
+        p.check_agents()
+
+
+def test_zenoh_lets_a_gateways_removals_through_as_its_own_agents_only(tmp_path: Path) -> None:
+    """A router with the lab gateway's rules (its ``<node>.c$*`` pattern
+    included): its nodes' removals as alice and as a connection of its own
+    reach the coordinator's queryable, one as robot1 does not."""
+    port = free_port()
+    acl = "access_control:" + json.dumps(access_control(lab_policy(), "hololens-gw"))
+    router = ZenohSettings(mode="router", listen=(f"tcp/127.0.0.1:{port}",), multicast_scouting=False, cfg=(acl,))
+    client = ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{port}",), multicast_scouting=False)
+    with open_bus("lab", router), open_bus("lab", client) as coord, open_bus("lab", client) as gw:
+        asked: list[str] = []
+        coord.declare_queryable(keys.pattern("lab", "coord.remove"), lambda k, f: asked.append(k) or [])
+        sent = {a: keys.key("lab", "coord.remove", hologram_id="cube", agent_id=a) for a in ("alice", "gateway.c3")}
+        robot = keys.key("lab", "coord.remove", hologram_id="cube", agent_id="robot1")
+        for _ in range(20):  # until the queryable's declaration has reached the router
+            for agent, key in [("robot1", robot), *sent.items()]:
+                gw.request(key, HologramRemove(Header(), "cube", agent), lambda replies: None, timeout=0.2)
+            if wait_for(lambda: set(sent.values()) <= set(asked), timeout=0.25, drain=coord):
+                break
+        wait_for(lambda: False, timeout=0.5, drain=coord)
+        assert sorted(set(asked)) == ["sarw/lab/coord/remove/cube/alice", "sarw/lab/coord/remove/cube/gateway.c3"]
 
 
 def test_a_relay_may_forward_what_any_device_may_send() -> None:
