@@ -65,6 +65,6 @@ nodes:
     params: {robot_id: r2, scenario: team-2h2r, rate_hz: 10.0, pose_hz: 10.0, camera_hz: 0.0, keypoints_hz: 5.0, camera_mount: [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]}
   - id: referee
     kind: game-referee
-    restart: never
+    restart: on-failure
     stop_device_on_exit: true
     params: {game: team-2h2r, start_delay_s: 3.0, time_limit_s: 300.0, print_progress: true, finish: true}

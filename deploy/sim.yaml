@@ -72,7 +72,7 @@ nodes:
   # the game: starts when the table holds every hologram, ends when all are on the table
   - id: referee
     kind: game-referee
-    restart: never
+    restart: on-failure
     stop_device_on_exit: true
     params: {game: paper-1h1r, start_delay_s: 3.0, time_limit_s: 300.0, print_progress: true, finish: true}
   # a live Foxglove view of the game (what `sarw-edge view -w sim` runs alone):

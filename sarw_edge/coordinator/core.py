@@ -30,8 +30,11 @@ Rules (paper section III-D; issue 5):
   (``reason="transferred"``), never a moment in which the hologram is free.
   An accept by anyone but the named agent is refused (``not_offered``). A
   new offer replaces the old; the offer ends when the holder withdraws it
-  (an empty ``to_agent``), releases the hologram or loses its lease. Offers
-  are soft state: not journaled.
+  (an empty ``to_agent``), releases the hologram or loses its lease. An
+  offer is journaled with its hologram's row before it is acknowledged, so a
+  restarted coordinator still has it (and the named agent's accept works);
+  a restored offer ends with its restored lease, when the holder is not seen
+  within ``restart_grace_s``.
 * **Moves** are applied only from the holder; any other move changes nothing
   and is counted (``moves_refused``, ``moves_unknown``).
 * **Spawn and remove** are open to every agent unless ``spawners`` lists the
@@ -176,7 +179,16 @@ class _Entry:
         return s
 
     def row(self) -> Row:
-        return Row(self.hologram_id, self.model_hash, self.pose, self.version, self.owner, self.owner_kind, self.token)
+        return Row(
+            self.hologram_id,
+            self.model_hash,
+            self.pose,
+            self.version,
+            self.owner,
+            self.owner_kind,
+            self.token,
+            self.offer_to,
+        )
 
 
 class _Window:
@@ -245,7 +257,8 @@ class Coordinator:
     ) -> Coordinator:
         """A coordinator resuming a journal: every row back, every ownership kept
         as an unconfirmed lease (confirmed when its token is seen within
-        ``restart_grace_s``), versions resuming above ``reserved``."""
+        ``restart_grace_s``) with its open offer, versions resuming above
+        ``reserved``."""
         self = cls(config, now)
         self._models.update(models)
         top = reserved
@@ -253,7 +266,7 @@ class Coordinator:
             e = _Entry(r.hologram_id, r.model_hash, r.pose, r.version)
             top = max(top, r.version)
             if r.owner:
-                e.owner, e.owner_kind, e.token = r.owner, r.owner_kind, r.token
+                e.owner, e.owner_kind, e.token, e.offer_to = r.owner, r.owner_kind, r.token, r.offer_to
                 self._index_token(e)
                 e.confirm_by = now + self.config.restart_grace_s
                 self._unconfirmed.append((e.confirm_by, e.hologram_id))
@@ -286,6 +299,10 @@ class Coordinator:
 
     def rows(self) -> list[Row]:
         return [e.row() for e in self._rows.values()]
+
+    def offers(self) -> list[tuple[str, str, str, int]]:
+        """The open offers: ``(hologram id, holder, offered to, version)``."""
+        return [(e.hologram_id, e.owner, e.offer_to, e.version) for e in self._rows.values() if e.offer_to]
 
     def knows_model(self, model_hash: str) -> bool:
         return model_hash in self._models
@@ -508,10 +525,18 @@ class Coordinator:
                 return [Answer(Ack(True, "no_offer", e.version))]
             e.offer_to = ""
             self._count("offers_withdrawn")
-            return [Offered(e.hologram_id, e.owner, "", e.version, "withdrawn"), Answer(Ack(True, "", e.version))]
+            return [
+                JournalRow(e.row()),
+                Offered(e.hologram_id, e.owner, "", e.version, "withdrawn"),
+                Answer(Ack(True, "", e.version)),
+            ]
         e.offer_to = ev.to_agent
         self._count("offers")
-        return [Offered(e.hologram_id, e.owner, ev.to_agent, e.version), Answer(Ack(True, "", e.version))]
+        return [
+            JournalRow(e.row()),
+            Offered(e.hologram_id, e.owner, ev.to_agent, e.version),
+            Answer(Ack(True, "", e.version)),
+        ]
 
     def _accept(self, ev: Accept, now: float) -> list[Effect]:
         self._count("accepts")

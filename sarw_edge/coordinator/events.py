@@ -192,11 +192,13 @@ class Row:
     owner: str = ""
     owner_kind: AgentKind | None = None
     token: str = ""
+    #: the agent the holder offered it to ("" none)
+    offer_to: str = ""
 
 
 @dataclass(frozen=True, slots=True)
 class JournalRow:
-    """Write the whole row (spawn or ownership change). Durable before the ack."""
+    """Write the whole row (spawn, ownership change, an offer made or ended). Durable before the ack."""
 
     row: Row
 
@@ -249,8 +251,8 @@ class OwnershipChanged:
 @dataclass(frozen=True, slots=True)
 class Offered:
     """The holder offered ``hologram_id`` to ``to_agent`` (``""``: the offer was
-    withdrawn, or ended with ``reason``): a publication. Offers are not
-    journaled: a restarted coordinator has none, and an accept is refused."""
+    withdrawn, or ended with ``reason``): a publication. Offers are journaled
+    (the row's ``offer_to``), so a restarted coordinator still has them."""
 
     hologram_id: str
     agent_id: str

@@ -7,8 +7,8 @@ Wires :class:`sarw_edge.coordinator.Coordinator` (the rules) to the bus and
     coord/release/<id>/<agent>  queryable  OwnershipRelease -> Reply
     coord/offer/<id>/<agent>    queryable  OwnershipOffer   -> Reply   (the holder offers it to a named agent)
     coord/accept/<id>/<agent>   queryable  OwnershipAccept  -> OwnershipGrant | OwnershipRefusal
-    coord/spawn/<id>      queryable  HologramSpawn    -> Reply
-    coord/remove/<id>     queryable  HologramRemove   -> Reply
+    coord/spawn/<id>/<agent>    queryable  HologramSpawn    -> Reply
+    coord/remove/<id>/<agent>   queryable  HologramRemove   -> Reply
     coord/snapshot        queryable  (none)           -> HologramStates(snapshot=True)
     coord/reset           queryable  TableReset       -> Reply   (the preload back at its start poses)
     coord/upload/<hash>   queryable  ModelBlob        -> Reply   (store a model's bytes)
@@ -54,18 +54,20 @@ the coordinator's own device (the role ``coordinator``).
 
 **Who may do what**: any agent spawns and removes unless ``spawners`` lists
 the allowed agent ids; only the holder moves, releases or removes a held
-hologram.
+hologram. The acting agent is the one in the key (the bus refuses a frame
+naming another), so the access rules decide who may act as whom.
 
 **Durability**: every coordinator journals (``db``: a file, or empty for a
 temporary journal that lives as long as the device's run, restarts of the
-node included). Ownership changes, spawns and removals are committed before
-their reply; poses are flushed every ``flush_interval_ms`` (<= 100). A fresh
+node included). Ownership changes, offers, spawns and removals are committed
+before their reply; poses are flushed every ``flush_interval_ms`` (<= 100). A fresh
 journal takes the ``holograms`` preload and the holograms of ``game`` (a
 game file or a scenario: the holograms at their start poses, so a referee of
 the same game finds them all); an existing journal wins over both. On
 start the journal is restored; restored ownerships are kept while their
 holder's token is seen within ``restart_grace_s`` (the leases still alive
-decide the owners), and the table is republished.
+decide the owners), with their open offers, and the table and the offers are
+republished.
 
 **Epochs**: each start raises the journal's epoch by one (committed first).
 Every version this incarnation hands out is ``(epoch, version)``: the
@@ -338,6 +340,11 @@ class CoordinatorNode(Node[CoordinatorParams]):
         self._publish_table()
         for s in self.core.states():
             self._publish_model_ref(s.hologram_id, s.model_hash)
+        for hid, holder, to_agent, _version in self.core.offers():
+            self.publish(
+                self.key("coord.ownership", hologram_id=hid),
+                OwnershipOffer(self.header(stream="ownership"), hid, holder, to_agent),
+            )
         # last: claimants and mirrors take the token for "this incarnation is up"
         self.hold_token(self.key("coord.epoch", epoch=str(self.epoch)))
 

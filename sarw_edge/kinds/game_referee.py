@@ -26,11 +26,29 @@ not answered (the coordinator restarting) is asked again every
 after the last game's end (the runtime's contract: a node that sets
 ``finished`` exits 0, and ``stop_device_on_exit: true`` in the device file
 then stops the device).
+
+**Journal**: the series is journaled (``db``: an SQLite file, or empty for
+a file of the device's run, ``$SARW_RUN_DIR/<node id>.journal.sqlite``, as
+the coordinator's; :class:`sarw_edge.store.RefereeJournal`): each game's
+number and start time, what lies collected and by whom, who held each
+hologram last, who played, and each game's end, committed before the event
+that reports it is published. A referee restarted on the same journal
+(killed, and restarted by ``sarw-edge up``) goes on with the same game: the
+same number in the series, the same start (its elapsed time goes on), the
+same collected set, the earlier games' results; ``game/state`` answers from
+it. What changed on the table while it was down is seen when it is back
+(credited at that time). A journal file that does not read, or one of
+another game, is set aside with a warning (``journal_set_aside``) and a
+fresh one started; a database of something else is a configuration error.
+A write that fails is counted (``journal_failed``), logged, and written
+again with the next change; the game goes on.
 """
 
 from __future__ import annotations
 
+import os
 import sys
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from sarw_edge.errors import ConfigError
@@ -48,8 +66,20 @@ from sarw_edge.protocol.frames import (
     RobotPose,
     TableReset,
 )
+from sarw_edge.store import GameRecord, JournalWriteError, RefereeJournal, check_db_path, journal_path
 from sarw_edge.workspace.files import load_game
 from sarw_edge.workspace.referee import Collected, Ended, Referee, RefereeEvent, Uncollected
+
+_NO_JOURNAL = (
+    "db: ':memory:' keeps no journal, so a restart would lose the game; "
+    "leave db empty for a journal of the device's run, or name a file"
+)
+
+
+def _check_db(value: str, p: GameRefereeParams) -> None:
+    if os.path.basename(value) == ":memory:":
+        raise ConfigError(_NO_JOURNAL, field="db")  # a node process keeps no journal in memory
+    check_db_path(value, p.create_db_dir)
 
 
 @dataclass(frozen=True)
@@ -70,6 +100,11 @@ class GameRefereeParams:
     reset_retry_s: float = 2.0
     #: where a person joins the game (a headset app's address), printed at each start
     join_url: str = ""
+    #: the series' journal, an SQLite file (in a device file, relative to it);
+    #: "": a file of the device's run, as the coordinator's. Its directory must
+    #: exist unless ``create_db_dir``.
+    db: str = file_param("", _check_db)
+    create_db_dir: bool = False
 
 
 class GameReferee(Node[GameRefereeParams]):
@@ -110,6 +145,10 @@ class GameReferee(Node[GameRefereeParams]):
         self._retry_at = 0.0
         self._reset_mark: tuple[int, int] | None = None
         self.resets = 0
+        #: who reported themselves during the current game
+        self._humans: set[str] = set()
+        self._robots: set[str] = set()
+        self._open_journal()
         self.table = HologramTable(on_change=self.on_change)
         self.table.attach(self)
         self.subscribe(self.pattern("human.head"), HeadPose, self.on_head, latest=True)
@@ -120,24 +159,81 @@ class GameReferee(Node[GameRefereeParams]):
         if p.join_url:
             self._say(f"game {self.game.name}: open {p.join_url} to play")
 
+    # ------------------------------------------------------------------ the journal
+
+    def _open_journal(self) -> None:
+        p = self.params
+        if os.path.basename(p.db) == ":memory:" and not self.ctx.simulated:
+            raise ConfigError(_NO_JOURNAL, field="db")
+        path, self._remove_journal = journal_path(p.db, self.node_id, self.ctx.simulated)
+        self.journal = RefereeJournal(path, self.game.name, self.game.hologram_ids, create_dir=p.create_db_dir)
+        if self.journal.set_aside:
+            self.count("journal_set_aside")
+            self.log.warning(
+                "journal %s set aside as %s (%s); starting a fresh one",
+                path,
+                self.journal.set_aside,
+                self.journal.set_aside_why,
+            )
+        games = self.journal.games
+        self.log.info("journal %s: %d game(s) of the series", path, len(games))
+        if not games:
+            return
+        last = games[-1]
+        self.played = last.number
+        self.results = [g.ended for g in games if g.ended is not None]
+        self.referee = Referee(
+            self.game, last.started_at, p.time_limit_s, dict(last.holders), dict(last.collected), last.ended
+        )
+        self._humans, self._robots = set(last.humans), set(last.robots)
+        self.count("games_resumed")
+        which = f"game {self.played}" if self._series else "game"
+        n = len(self.game.holograms)
+        if last.ended is None:
+            t = self.clock.now() - last.started_at
+            self._say(f"[{t:7.1f} s] {which} resumed from the journal: {len(last.collected)}/{n} collected")
+        else:
+            self._say(f"{which} resumed from the journal: ended, {last.ended.reason} in {last.ended.t:.1f} s")
+
+    def _save(self) -> None:
+        """Journal the current game as it stands (what changed since the last save)."""
+        ref = self.referee
+        if ref is None:
+            return
+        g = GameRecord(self.played, ref.started_at, ref.collected, ref.holders, ref.ended, self._humans, self._robots)
+        try:
+            self.journal.save(g)
+        except JournalWriteError as err:
+            self.count("journal_failed")
+            self.log.warning("%s (written again with the next change)", err)
+
+    def stop(self) -> None:
+        journal = getattr(self, "journal", None)  # None: the start stopped before it
+        if journal is not None:
+            journal.close(remove=self._remove_journal)
+
     # ------------------------------------------------------------------ who plays
+
+    def _playing(self) -> bool:
+        return self.referee is not None and self.referee.ended is None
 
     def on_head(self, key: str, frame: HeadPose) -> None:
         if frame.human_id:
             self.heads_seen[frame.human_id] = self.clock.now()
+            if frame.human_id not in self._humans and self._playing():
+                self._humans.add(frame.human_id)
+                self._save()
 
     def on_robot(self, key: str, frame: RobotPose) -> None:
         if frame.robot_id:
             self.robots_seen[frame.robot_id] = self.clock.now()
+            if frame.robot_id not in self._robots and self._playing():
+                self._robots.add(frame.robot_id)
+                self._save()
 
     def players(self) -> tuple[list[str], list[str]]:
         """The humans and the robots that reported themselves during the current game."""
-        ref = self.referee
-        since = ref.started_at if ref is not None else 0.0
-        until = ref.started_at + ref.ended.t if ref is not None and ref.ended is not None else float("inf")
-        humans = sorted(h for h, t in self.heads_seen.items() if since <= t <= until + 1e-9)
-        robots = sorted(r for r, t in self.robots_seen.items() if since <= t <= until + 1e-9)
-        return humans, robots
+        return sorted(self._humans), sorted(self._robots)
 
     # ------------------------------------------------------------------ reports
 
@@ -202,10 +298,17 @@ class GameReferee(Node[GameRefereeParams]):
             return
         now = self.clock.now()
         if self.referee.ended is None:
-            for ev in self.referee.update(changed, now):
-                self._report(ev, now)
+            self._update(changed, now)
         elif self._reset_mark is not None and self._table_reset():
             self._begin(now)
+
+    def _update(self, states: Iterable[HologramState], now: float) -> None:
+        """Referee the table's states: journal what changed, then report it."""
+        assert self.referee is not None
+        events = self.referee.update(states, now)
+        self._save()
+        for ev in events:
+            self._report(ev, now)
 
     def _report(self, ev: RefereeEvent, now: float) -> None:
         self.events.append(ev)
@@ -237,6 +340,8 @@ class GameReferee(Node[GameRefereeParams]):
         self._reset_mark = None
         self.played += 1
         self.referee = Referee(self.game, now, self.params.time_limit_s)
+        self._humans, self._robots = set(), set()
+        self._save()
         self._event("start", now, detail=self.game.name)
         wanted = self.game.hologram_ids
         which = f"game {self.played}" if self._series else "game"
@@ -297,8 +402,7 @@ class GameReferee(Node[GameRefereeParams]):
                 self._begin(now)
             return
         if ref.ended is None:
-            for ev in ref.update(self.table.states.values(), now):
-                self._report(ev, now)
+            self._update(self.table.states.values(), now)
             return
         ended_at = self.started_ended_at(now)
         if not self._more():
@@ -315,7 +419,11 @@ class GameReferee(Node[GameRefereeParams]):
         return self.referee.started_at + self.referee.ended.t
 
     def health_counters(self) -> dict[str, float]:
-        return {"games": float(self.played), "resets": float(self.resets)}
+        return {
+            "games": float(self.played),
+            "resets": float(self.resets),
+            "journal_commits": float(self.journal.commits),
+        }
 
     @property
     def result(self) -> Ended | None:

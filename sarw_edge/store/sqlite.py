@@ -3,7 +3,9 @@
 Tables::
 
     holograms(hologram_id PK, model_hash, px, py, pz, qx, qy, qz, qw, version,
-              owner, owner_kind, token)        one row per live hologram (map frame)
+              owner, owner_kind, token, offer_to)
+                                               one row per live hologram (map frame),
+                                               with its holder's open offer
     models(model_hash PK, format, name, data)  model bytes by content hash
     meta(key PK, value)                        "versions_reserved", "epoch"
 
@@ -52,7 +54,8 @@ CREATE TABLE IF NOT EXISTS holograms (
     version INTEGER NOT NULL,
     owner TEXT NOT NULL DEFAULT '',
     owner_kind TEXT NOT NULL DEFAULT '',
-    token TEXT NOT NULL DEFAULT ''
+    token TEXT NOT NULL DEFAULT '',
+    offer_to TEXT NOT NULL DEFAULT ''
 );
 CREATE TABLE IF NOT EXISTS models (
     model_hash TEXT PRIMARY KEY,
@@ -65,8 +68,8 @@ CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);
 
 _UPSERT = (
     "INSERT OR REPLACE INTO holograms "
-    "(hologram_id, model_hash, px, py, pz, qx, qy, qz, qw, version, owner, owner_kind, token) "
-    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+    "(hologram_id, model_hash, px, py, pz, qx, qy, qz, qw, version, owner, owner_kind, token, offer_to) "
+    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
 )
 _POSE = "UPDATE holograms SET px=?, py=?, pz=?, qx=?, qy=?, qz=?, qw=?, version=? WHERE hologram_id=?"
 
@@ -93,7 +96,7 @@ class StoredModel:
 def _row_values(r: Row) -> tuple[object, ...]:
     p, q = r.pose.position, r.pose.orientation
     kind = r.owner_kind.value if r.owner_kind is not None else ""
-    return (r.hologram_id, r.model_hash, *p, *q, r.version, r.owner, kind, r.token)
+    return (r.hologram_id, r.model_hash, *p, *q, r.version, r.owner, kind, r.token, r.offer_to)
 
 
 def check_db_path(path: str, create_dir: bool) -> None:
@@ -134,6 +137,9 @@ class Store:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute(f"PRAGMA synchronous={sync}")
             self._db.executescript(_SCHEMA)
+            columns = {c[1] for c in self._db.execute("PRAGMA table_info(holograms)")}
+            if "offer_to" not in columns:  # a journal without the column gains it, empty
+                self._db.execute("ALTER TABLE holograms ADD COLUMN offer_to TEXT NOT NULL DEFAULT ''")
         except sqlite3.Error as err:
             raise ConfigError(f"db {self.path!r}: cannot open: {err}", field="db") from err
         self.commits = 0
@@ -142,8 +148,8 @@ class Store:
 
     def load(self) -> Journal:
         rows = []
-        for hid, mh, px, py, pz, qx, qy, qz, qw, ver, owner, kind, token in self._db.execute(
-            "SELECT hologram_id, model_hash, px, py, pz, qx, qy, qz, qw, version, owner, owner_kind, token "
+        for hid, mh, px, py, pz, qx, qy, qz, qw, ver, owner, kind, token, offer_to in self._db.execute(
+            "SELECT hologram_id, model_hash, px, py, pz, qx, qy, qz, qw, version, owner, owner_kind, token, offer_to "
             "FROM holograms ORDER BY hologram_id"
         ):
             rows.append(
@@ -155,6 +161,7 @@ class Store:
                     owner,
                     AgentKind(kind) if kind else None,
                     token,
+                    offer_to,
                 )
             )
         models = [m for (m,) in self._db.execute("SELECT model_hash FROM models ORDER BY model_hash")]

@@ -13,8 +13,15 @@
   release to its effect, the outage included. ``value`` is null when the
   release never takes effect (``lost``: the restored lease stays with the
   live holder).
+* ``journal_pose_lag_ms``: a ``claimer`` process carries a hologram at
+  ``SPEED`` m/s (moves at 30 Hz) while the coordinator (journaled, ``db``,
+  the default ``flush_interval_ms`` and ``tick_hz``) is killed with SIGKILL:
+  how far the journal's pose is behind the last pose the coordinator
+  published, in seconds of carrying (what a restart restores of the last
+  moves, before the holder's next one); the largest of ``--runs``, with the
+  median and each run. Kills fall at different times after the carry starts.
 
-Both use only what every version of sarw-edge has, so the same file measures
+All use only what every version of sarw-edge has, so the same file measures
 an older tree (copy it there) for a before/after comparison.
 
 Run: ``.venv/bin/python tools/bench/faults.py`` (``--only NAME``, ``--runs N``).
@@ -26,6 +33,7 @@ import argparse
 import json
 import os
 import signal
+import sqlite3
 import statistics
 import subprocess
 import sys
@@ -186,15 +194,64 @@ def bench_release(runs: int) -> None:
     emit("release_outage_total_ms", statistics.median(total) if total else None, "ms", lost=lost, runs=len(got))
 
 
+SPEED = 0.5
+
+
+def pose_lag_once(tmp: Path, wait_s: float) -> float:
+    port = free_port()
+    db = tmp / f"c{port}.db"
+    params = {"db": str(db), "holograms": [{"id": "h", "model": "tomato", "position": [0.0, 0.0, 0.0]}]}
+    with zenoh_router(port, WS), open_test_bus(port, WS) as bus:
+        try:
+            last: dict[str, float] = {}
+
+            def on_states(key: str, f: HologramStates) -> None:
+                for s in f.states:
+                    if s.hologram_id == "h":
+                        last["x"] = s.pose.position[0]
+
+            bus.subscribe(keys.pattern(WS, "holograms.state"), on_states, HologramStates)
+            coord = spawn_node("coordinator", "coord", port, params, WS)
+            spawn_node("claimer", "r1", port, {"hologram": "h", "speed": SPEED, "carry_hz": 30.0}, WS)
+            if not wait_for(lambda: last.get("x", 0.0) > 0.3, 60, drain=bus):
+                raise RuntimeError("no carry")
+            wait_for(lambda: False, wait_s, drain=bus)
+            coord.send_signal(signal.SIGKILL)
+            coord.wait()
+            wait_for(lambda: False, 0.3, drain=bus)  # what was published before the kill
+            con = sqlite3.connect(db)
+            try:
+                (x,) = con.execute("SELECT px FROM holograms WHERE hologram_id='h'").fetchone()
+            finally:
+                con.close()
+            return max(0.0, last["x"] - float(x)) / SPEED * 1000.0
+        finally:
+            kill_all()
+
+
+def bench_pose_lag(runs: int) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        got = [pose_lag_once(Path(d), 0.3 + 0.037 * i) for i in range(runs)]
+    emit(
+        "journal_pose_lag_ms",
+        max(got),
+        "ms",
+        median=round(statistics.median(got), 1),
+        runs=[round(x) for x in got],
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=["coordinator_recovery_ms", "release_after_outage_ms"])
+    ap.add_argument("--only", choices=["coordinator_recovery_ms", "release_after_outage_ms", "journal_pose_lag_ms"])
     ap.add_argument("--runs", type=int, default=3)
     args = ap.parse_args(argv)
     if args.only in (None, "coordinator_recovery_ms"):
         bench_recovery(args.runs)
     if args.only in (None, "release_after_outage_ms"):
         bench_release(args.runs)
+    if args.only in (None, "journal_pose_lag_ms"):
+        bench_pose_lag(args.runs)
     return 0
 
 
