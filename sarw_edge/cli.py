@@ -3,7 +3,7 @@
 ::
 
     sarw-edge check FILE...              validate device files (alone and as one lab set), print their rules
-    sarw-edge certs FILE...              the workspace CA, device certificates, the access policy
+    sarw-edge certs FILE...              the workspace CA, device certificates, the signed access policy
     sarw-edge up FILE [--for S]          run a device: its router and one process per node
     sarw-edge node KIND --id ID ...      run one node in the foreground
     sarw-edge status [--json]            live devices and nodes of a workspace
@@ -17,7 +17,8 @@
 
 Session commands take the zenoh examples' flags (``--mode``, ``--connect``,
 ``--listen``, ``--config``, ``--cfg KEY:VALUE``, ``--no-multicast-scouting``).
-A user's mistake prints ``error: ...`` and exits 2 (configuration) or 1.
+A user's mistake prints ``error: ...`` and exits 2 (configuration: a device
+file, a parameter, a certificate, key or policy that does not fit) or 1.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from sarw_edge.errors import ConfigError, SarwError
+from sarw_edge.errors import ConfigError, SarwError, SecurityError
 
 EXIT_ERROR = 1
 EXIT_CONFIG = 2
@@ -90,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
         help="the files run on separate machines (ports are then compared within a device only)",
     )
 
-    ce = sub.add_parser("certs", help="make the workspace CA, a certificate per device and the access policy")
+    ce = sub.add_parser("certs", help="make the workspace CA, a certificate per device and the signed access policy")
     ce.add_argument("files", nargs="+", metavar="FILE", help="every device file of the workspace")
     ce.add_argument("--out", metavar="DIR", help="where (default: the files' security.certs)")
     ce.add_argument("--days", type=int, default=365, help="validity of the certificates (default 365)")
@@ -269,7 +270,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_CONFIG
     try:
         return _run(ns)
-    except ConfigError as err:
+    except (ConfigError, SecurityError) as err:  # a file to fix: it would fail the same way again
         print(f"error: {err}", file=sys.stderr)
         return EXIT_CONFIG
     except SarwError as err:

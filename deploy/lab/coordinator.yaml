@@ -16,7 +16,7 @@ zenoh:
   # loopback for this device's nodes; TLS on the lab network address, nothing else
   listen: [tcp/127.0.0.1:7447, tls/192.0.2.1:7447]
 security:
-  certs: certs                   # deploy/lab/certs: ca.pem, policy.json, coordinator.pem/.key
+  certs: certs                   # deploy/lab/certs: ca.pem, policy.json(.sig), coordinator.pem/.key
 nodes:
   - id: coordinator
     kind: coordinator

@@ -69,6 +69,7 @@ class Ros2Bridge(Node[Ros2BridgeParams]):
             "human.vpt.objects",
         ),
         queries=("coord.snapshot", "model"),
+        watches=("coord.epoch",),
     )
 
     def start(self) -> None:

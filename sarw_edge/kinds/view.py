@@ -1,7 +1,11 @@
 """``view``: a live Foxglove WebSocket server on a workspace.
 
 Subscribes to the streams the scene view draws, asks the coordinator's
-snapshot and the models the holograms show, and serves the derived channels
+snapshot and the models the holograms show, watches the coordinator's
+``coord/epoch/<n>`` token (its hologram table takes states from the live
+coordinator only, as every mirror does; a forged state is refused and
+counted, ``not_coordinator`` or ``version_jump``, and a new incarnation's
+snapshot is asked for), and serves the derived channels
 (the same as a recording's: scene, transforms, region grids, augmented
 clouds and images, logs) with ``foxglove-sdk``: open Foxglove at
 ``ws://HOST:PORT`` and watch the game. It listens on loopback unless
@@ -16,6 +20,7 @@ from dataclasses import dataclass
 
 from sarw_edge.node.base import Node
 from sarw_edge.node.uses import Uses
+from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame, ModelBlob
 from sarw_edge.sceneview import STREAMS, Output, SceneView, ViewConfig
 from sarw_edge.viewer.server import FoxgloveServer
@@ -39,7 +44,7 @@ class ViewParams:
 class ViewNode(Node[ViewParams]):
     KIND = "view"
     Params = ViewParams
-    USES = Uses(subscribes=STREAMS, queries=("coord.snapshot", "model"))
+    USES = Uses(subscribes=STREAMS, queries=("coord.snapshot", "model"), watches=("coord.epoch",))
 
     def start(self) -> None:
         p = self.params
@@ -49,12 +54,26 @@ class ViewNode(Node[ViewParams]):
         self._asked: set[str] = set()
         for stream in STREAMS:
             self.subscribe(self.pattern(stream), None, self.on_frame, latest=stream in _LATEST)
-        self.request(self.key("coord.snapshot"), None, self.on_answers, p.answer_timeout_s)
+        self.watch(self.pattern("coord.epoch"), self.on_coordinator)
+        self._ask_snapshot()
+
+    def _ask_snapshot(self) -> None:
+        self.request(self.key("coord.snapshot"), None, self.on_answers, self.params.answer_timeout_s)
+
+    def on_coordinator(self, token: str, alive: bool) -> None:
+        epoch = keys.epoch_of(token)
+        if not alive:
+            self.view.coordinator_down(epoch)
+        elif self.view.coordinator_up(epoch):  # a new incarnation: its table
+            self._ask_snapshot()
 
     def _publish(self, outs: list[Output]) -> None:
         ns = time.time_ns() if not self.ctx.simulated else round(self.clock.now() * 1e9)
         for out in outs:
             self.server.publish(out, ns)
+        if self.view.table.wants_snapshot:  # a new incarnation spoke before its snapshot came
+            self.view.table.wants_snapshot = False
+            self._ask_snapshot()
         for h in self.view.wanted_models():
             if h not in self._asked:
                 self._asked.add(h)

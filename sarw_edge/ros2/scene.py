@@ -1,8 +1,11 @@
 """The shared workspace to ROS 2: what RViz or Foxglove shows with no plugin.
 
 What is drawn comes from :class:`sarw_edge.sceneview.SceneView` (fed the
-hologram table, the models, the humans' head poses and VPT); this module
-publishes it at ``scene_hz`` when it changed, latched (transient-local):
+hologram table, the models, the humans' head poses and VPT); its table
+follows the coordinator's ``coord/epoch/<n>`` token and takes states from
+the live coordinator only, as every mirror does (a forged state is refused
+and counted). This module publishes it at ``scene_hz`` when it changed,
+latched (transient-local):
 
 * ``<holograms>`` (MarkerArray): every hologram as a ``TRIANGLE_LIST`` mesh in
   its owner's colour, with its id and owner as text;
@@ -25,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 
 from sarw_edge.geometry import matrix_from_pose_msg
 from sarw_edge.node.base import Node
+from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame, HeadPose, HologramStates, ModelBlob, VptObjects, VptRegions
 from sarw_edge.ros2 import convert, markers, ros_name
 from sarw_edge.ros2.params import Ros2BridgeParams
@@ -66,6 +70,7 @@ class SceneOut:
         if self.pub_holograms is not None:
             node.subscribe(node.pattern("holograms.state"), HologramStates, self.on_states)
             node.subscribe(node.pattern("hologram.state"), HologramStates, self.on_states)
+            node.watch(node.pattern("coord.epoch"), self.on_coordinator)
             node.request(node.key("coord.snapshot"), None, self.on_snapshot)
         if p.topics.humans:
             node.subscribe(node.pattern("human.vpt.regions"), VptRegions, self.on_regions, latest=True)
@@ -79,9 +84,19 @@ class SceneOut:
             if isinstance(frame, HologramStates):
                 self.on_states(key, frame)
 
+    def on_coordinator(self, token: str, alive: bool) -> None:
+        epoch = keys.epoch_of(token)
+        if not alive:
+            self.view.coordinator_down(epoch)
+        elif self.view.coordinator_up(epoch):  # a new incarnation: its table
+            self.node.request(self.node.key("coord.snapshot"), None, self.on_snapshot)
+
     def on_states(self, key: str, frame: HologramStates) -> None:
         if self.view.ingest(key, frame):  # moved, taken or put down
             self.dirty.add("holograms")
+        if self.view.table.wants_snapshot:  # a new incarnation spoke before its snapshot came
+            self.view.table.wants_snapshot = False
+            self.node.request(self.node.key("coord.snapshot"), None, self.on_snapshot)
         now = self.node.clock.now()
         for h in self.view.wanted_models():
             if now - self._asked.get(h, -1e18) > 5.0:

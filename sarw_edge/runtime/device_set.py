@@ -18,8 +18,9 @@
   able to run on one machine, as a rehearsal of a lab runs them
   (``one_host``); with ``one_host=False`` (``check --separate-hosts``) only
   listeners of one device, or on one named address, are compared;
-* **the workspace policy**: a secure device whose ``policy.json`` no longer
-  matches its file (re-run ``sarw-edge certs``).
+* **the workspace policy**: a secure device whose ``policy.json`` is not
+  signed by its CA (``policy.json.sig``) or no longer matches its file
+  (re-run ``sarw-edge certs``).
 
 Each finding names the file, the line and the field, as load errors do.
 """

@@ -17,7 +17,11 @@ nothing. Pure: no I/O, no clock (stamps come from the frames).
 
 What each stream gives (topics in :mod:`sarw_edge.sceneview.primitives`):
 
-* hologram states (batched, per hologram, the coordinator's snapshot):
+* hologram states (batched, per hologram, the coordinator's snapshot), by
+  the mirror's rules (:class:`~sarw_edge.coordinator.mirror.TableMirror`: a
+  viewer that tells the view of the coordinator's token, with
+  :meth:`SceneView.coordinator_up`, draws states of the live coordinator
+  only; a forged one raises the mirror's ``ValidationError``):
   ``map -> hologram/<id>`` on ``/tf/holograms`` when a pose changes; the
   holograms (mesh in the owner's colour, or their own colours when free; the
   id, and the owner, as a label) on ``/scene/holograms`` when the set, an
@@ -150,9 +154,10 @@ class SceneView:
 
     def __init__(self, config: ViewConfig | None = None) -> None:
         self.config = config or ViewConfig()
-        #: the coordinator's table by its rules (epochs, then versions)
-        self._table = TableMirror()
-        self.holograms: dict[str, HologramState] = self._table.states  # updated in place
+        #: the coordinator's table by its rules (epochs, then versions; from
+        #: the live coordinator only, once told of it: :meth:`coordinator_up`)
+        self.table = TableMirror()
+        self.holograms: dict[str, HologramState] = self.table.states  # updated in place
         self.models = ModelCache()
         self._radius: dict[str, float] = {}  # model hash -> bounding radius (from model refs)
         self._mesh_of: dict[str, Mesh] = {}  # model hash -> mesh in its own colours
@@ -204,6 +209,17 @@ class SceneView:
         want = {s.model_hash for s in self.holograms.values()}
         return sorted(h for h in want if h not in self.models and h not in self.models.failed)
 
+    def coordinator_up(self, epoch: int) -> bool:
+        """The coordinator of ``epoch`` is alive (its ``coord/epoch/<n>``
+        token appeared): from now on the table takes a newer epoch's states
+        only while its token is live. Returns whether to ask that coordinator
+        for its snapshot (a new incarnation)."""
+        return self.table.coordinator_up(epoch)
+
+    def coordinator_down(self, epoch: int) -> None:
+        """The token of ``epoch`` went (the table stays as it is)."""
+        self.table.coordinator_down(epoch)
+
     def snapshot(self) -> list[Output]:
         """The latest output of every topic (logs excepted), for a viewer that joins late."""
         return list(self._latest.values())
@@ -213,7 +229,7 @@ class SceneView:
     def _on_states(self, parsed: keys.ParsedKey, frame: Frame) -> list[Output]:
         assert isinstance(frame, HologramStates)
         before = {h: s.pose for h, s in self.holograms.items()}
-        self._table.apply(frame)  # a snapshot's missing holograms are gone; a new epoch's table wins
+        self.table.apply(frame)  # a snapshot's missing holograms are gone; a new epoch's table wins
         moved = {h: s.pose for h, s in self.holograms.items()} != before
         stamp = frame.header.stamp
         outs: list[Output] = []

@@ -7,12 +7,19 @@ One directory per workspace::
                                       OU = its role, O = the workspace)
     inspect.pem  inspect.key          the inspection certificate (role ``inspect``)
     policy.json                       the access rules (:mod:`sarw_edge.security.policy`)
+    policy.json.sig                   the CA's signature of policy.json's bytes
 
 Keys are ECDSA P-256 in PKCS#8 PEM, written readable by their owner only
 (0600) -- rustls, which zenoh's TLS uses, reads them. A certificate names the
 hosts its device is reached by (subject alternative names: its id, the hosts
 of its listen endpoints and the device file's ``security.hosts``), since
 zenoh checks the name of the router it connects to against them.
+
+The policy is signed by the CA's key (:func:`sign_policy`): a detached
+signature of the file's exact bytes, ECDSA P-256 with SHA-256, DER in base64
+on one line, over :data:`POLICY_CONTEXT` followed by the bytes (so it can be
+taken for no other signature of the CA). A device checks it against
+``ca.pem`` before it reads a rule (:func:`verify_policy`).
 
 The CA is made once and reused; certificates are issued anew on every run
 (rotation: run again, copy, restart). ``--new-ca`` replaces the CA, which is
@@ -21,6 +28,8 @@ also how a stolen device is shut out for good (see the README).
 
 from __future__ import annotations
 
+import base64
+import binascii
 import datetime as dt
 import ipaddress
 import os
@@ -28,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cryptography import x509
+from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
@@ -38,6 +48,8 @@ CA_NAME = "ca"
 INSPECT = "inspect"
 DEFAULT_DAYS = 365
 CA_DAYS = 3650
+#: what a policy's signature covers before the policy's bytes
+POLICY_CONTEXT = b"sarw-edge workspace policy\n"
 
 Key = ec.EllipticCurvePrivateKey
 
@@ -128,7 +140,7 @@ def make_ca(workspace: str, days: int = CA_DAYS) -> tuple[Key, x509.Certificate]
         .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
         .add_extension(
             x509.KeyUsage(
-                digital_signature=False,
+                digital_signature=True,  # the workspace policy's signature
                 content_commitment=False,
                 key_encipherment=False,
                 data_encipherment=False,
@@ -198,6 +210,10 @@ class CertDir:
     @property
     def policy(self) -> Path:
         return self.path / "policy.json"
+
+    @property
+    def policy_sig(self) -> Path:
+        return self.path / "policy.json.sig"
 
     def cert(self, name: str) -> Path:
         return self.path / f"{name}.pem"
@@ -289,3 +305,58 @@ def verify(cert_path: str | os.PathLike[str], ca_path: str | os.PathLike[str]) -
             field="cert",
         )
     return _identity(cert)
+
+
+# --------------------------------------------------------------------------- the policy's signature
+
+
+def sign_policy(ca_key: Key, data: bytes) -> bytes:
+    """The contents of ``policy.json.sig`` for the policy bytes ``data``:
+    the CA's ECDSA (SHA-256) signature of :data:`POLICY_CONTEXT` + ``data``,
+    DER in base64, one line."""
+    sig = ca_key.sign(POLICY_CONTEXT + data, ec.ECDSA(hashes.SHA256()))
+    return base64.b64encode(sig) + b"\n"
+
+
+def verify_policy(
+    policy_path: str | os.PathLike[str], sig_path: str | os.PathLike[str], ca_path: str | os.PathLike[str]
+) -> bytes:
+    """The bytes of the policy at ``policy_path`` once its signature
+    ``sig_path`` verifies against the CA certificate ``ca_path``. Raises
+    :class:`SecurityError` naming the policy when it is unsigned, altered or
+    signed by another CA."""
+    policy, sig_file, ca_file = Path(policy_path), Path(sig_path), Path(ca_path)
+    fix = f"make both with sarw-edge certs and copy {policy.name} and {sig_file.name} to every device"
+    try:
+        data = policy.read_bytes()
+    except OSError as err:
+        raise SecurityError(f"{policy}: cannot read the workspace policy: {err.strerror}", field="policy") from None
+    try:
+        text = sig_file.read_bytes()
+    except FileNotFoundError:
+        raise SecurityError(f"{policy}: refused: unsigned (no {sig_file}; {fix})", field="policy") from None
+    except OSError as err:
+        raise SecurityError(f"{sig_file}: cannot read the policy's signature: {err.strerror}", field="policy") from None
+    try:
+        sig = base64.b64decode(text.strip(), validate=True)
+    except (binascii.Error, ValueError):
+        raise SecurityError(
+            f"{policy}: refused: its signature {sig_file} is not one (expected base64 on one line; {fix})",
+            field="policy",
+        ) from None
+    try:
+        ca = x509.load_pem_x509_certificate(ca_file.read_bytes())
+    except (OSError, ValueError) as err:
+        raise SecurityError(f"{ca_file}: cannot read the workspace CA: {err}", field="ca") from None
+    key = ca.public_key()
+    if not isinstance(key, ec.EllipticCurvePublicKey):
+        raise SecurityError(f"{ca_file}: expected an EC CA certificate, got {type(key).__name__}", field="ca")
+    try:
+        key.verify(sig, POLICY_CONTEXT + data, ec.ECDSA(hashes.SHA256()))
+    except InvalidSignature:
+        raise SecurityError(
+            f"{policy}: refused: its signature {sig_file} does not verify against the workspace CA {ca_file} "
+            f"(the policy was altered, or signed by another CA; {fix})",
+            field="policy",
+        ) from None
+    return data

@@ -5,8 +5,10 @@ one workspace and distinct devices, then in the output directory (the files'
 ``security.certs``, or ``--out``): makes the workspace CA unless it is there
 (``new_ca`` replaces it), issues a certificate per device (its role, and the
 hosts it is reached by) and the inspection certificate(s), writes the access
-policy computed from the files, a zenoh CLI config for inspection (owner-only,
-the inspection certificate and key inside it: it works wherever it is copied),
+policy computed from the files and its signature by the CA's key
+(``policy.json.sig``, which every device checks), a zenoh CLI config for
+inspection (owner-only, the inspection certificate and key inside it: it
+works wherever it is copied),
 and for each gateway a tokens file (``tokens-<device>.json``, owner-only): a
 random token per headset, kept across runs (``new_tokens`` replaces them).
 None of these files holds a path.
@@ -23,7 +25,7 @@ from pathlib import Path
 
 from sarw_edge.errors import ConfigError
 from sarw_edge.runtime.device import DeviceFile, endpoint_host, load_device
-from sarw_edge.security.certs import DEFAULT_DAYS, INSPECT, CertDir, Identity, issue, write_private
+from sarw_edge.security.certs import DEFAULT_DAYS, INSPECT, CertDir, Identity, issue, sign_policy, write_private
 from sarw_edge.security.policy import INSPECT as INSPECT_ROLE
 from sarw_edge.security.policy import Policy, device_rules, inspect_rules
 from sarw_edge.security.profile import write_zenoh_cli_config
@@ -44,11 +46,13 @@ class Report:
             f"  certificate {n}: {self.out / (n + '.pem')}, key {self.out / (n + '.key')} (0600)" for n in self.issued
         ]
         if self.policy is not None:
-            lines.append(f"  access policy: {self.policy}")
+            lines.append(f"  access policy: {self.policy}, signed by the CA: {self.policy}.sig")
         if self.cli_config is not None:
             lines.append(f"  zenoh CLI config (inspection, its certificates and key inside): {self.cli_config} (0600)")
         lines += [f"  headset tokens (give each headset its own): {p} (0600)" for p in self.tokens]
-        lines.append("  copy to each device: ca.pem, policy.json and its own .pem/.key; keep ca.key off the devices")
+        lines.append(
+            "  copy to each device: ca.pem, policy.json, policy.json.sig and its own .pem/.key; keep ca.key off the devices"
+        )
         return "\n".join(lines)
 
 
@@ -119,7 +123,9 @@ def make_certs(
         humans = [h["human_id"] for n in d.nodes if n.kind == "gateway" for h in n.params.get("headsets", [])]
         if humans:
             report.tokens.append(_tokens(certs.path / f"tokens-{d.device}.json", humans, new_tokens))
-    certs.policy.write_text(policy.to_json() + "\n")
+    data = (policy.to_json() + "\n").encode()
+    certs.policy.write_bytes(data)
+    certs.policy_sig.write_bytes(sign_policy(ca_key, data))
     report.policy = certs.policy
     if inspect:
         report.cli_config = write_zenoh_cli_config(certs, inspect[0])

@@ -3,7 +3,8 @@ the workspace CA, and the default-deny access rules of the workspace policy.
 
 :func:`device_cfg` checks a device's certificate and the policy before its
 router opens (a wrong CA, an expired or someone else's certificate, a policy
-that no longer matches the device file: each an error naming the file), then
+that is unsigned, altered or signed by another CA, a policy that no longer
+matches the device file: each an error naming the file), then
 returns ``KEY:VALUE`` settings for :class:`~sarw_edge.bus.zenoh_bus.ZenohSettings`.
 :func:`tool_cfg` is the same for ``status``, ``inspect`` and node processes
 joining a device from another host with a certificate of their own (the
@@ -31,7 +32,7 @@ from typing import Any
 
 from sarw_edge.errors import SecurityError
 from sarw_edge.node.uses import Action
-from sarw_edge.security.certs import INSPECT, CertDir, verify, write_private
+from sarw_edge.security.certs import INSPECT, CertDir, verify, verify_policy, write_private
 from sarw_edge.security.policy import INSPECT as INSPECT_ROLE
 from sarw_edge.security.policy import Policy, access_control, device_rules, minimal
 
@@ -84,10 +85,13 @@ def check_identity(certs: CertDir, name: str, role: str | None = None) -> None:
 
 
 def load_policy(certs: CertDir) -> Policy:
+    """The workspace policy of ``certs``, read only once its signature
+    (``policy.json.sig``) verifies against the workspace CA (``ca.pem``)."""
+    data = verify_policy(certs.policy, certs.policy_sig, certs.ca_cert)
     try:
-        text = certs.policy.read_text()
-    except OSError as err:
-        raise SecurityError(f"{certs.policy}: cannot read the workspace policy: {err.strerror}") from None
+        text = data.decode()
+    except UnicodeDecodeError as err:
+        raise SecurityError(f"{certs.policy}: not UTF-8: {err}", field="policy") from None
     return Policy.from_json(text, str(certs.policy))
 
 
@@ -108,7 +112,8 @@ def device_cfg(dev: Any) -> tuple[str, ...]:
         if have is None or have.as_dict() != mine.as_dict():
             raise SecurityError(
                 f"{certs.policy}: the rules of device {dev.device!r} differ from its device file {dev.path} "
-                f"(re-run sarw-edge certs with every device file, then copy {certs.policy} to every device)"
+                f"(re-run sarw-edge certs with every device file, then copy {certs.policy} and "
+                f"{certs.policy_sig.name} to every device)"
             )
         acl = access_control(policy, dev.device)
         out.append(_cfg("access_control", acl))
