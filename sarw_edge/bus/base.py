@@ -245,9 +245,16 @@ class Bus(ABC):
         bytes that are not a frame."""
 
     @abstractmethod
-    def subscribe_raw(self, keyexpr: str, handler: RawHandler) -> Handle:
+    def subscribe_raw(self, keyexpr: str, handler: RawHandler, queue: int = 0) -> Handle:
         """Call ``handler(key, payload, encoding)`` on the node thread for every
-        sample on ``keyexpr``, undecoded (the receiver decodes what it keeps)."""
+        sample on ``keyexpr``, undecoded (the receiver decodes what it keeps).
+
+        ``queue`` > 0: the transport's receiving thread never waits for this
+        process (its interpreter lock, a busy node): it hands samples to a
+        queue of up to ``queue`` samples, which a thread of the bus delivers
+        from. For a receiver that must not lose what the link carries while
+        it works (the recorder): a link that is not read fills up, and the
+        sender drops what does not fit (Zenoh's default congestion control)."""
 
     @abstractmethod
     def subscribe(

@@ -254,7 +254,8 @@ class MemoryBus(Bus):
         self._check(keyexpr)
         return self.network._add(_Decl(self, keyexpr, "sub", handler, expected, newest={} if latest else None))
 
-    def subscribe_raw(self, keyexpr: str, handler: RawHandler) -> _Decl:
+    def subscribe_raw(self, keyexpr: str, handler: RawHandler, queue: int = 0) -> _Decl:
+        # ``queue``: delivery here never holds up a sender already
         self._check(keyexpr)
         return self.network._add(_Decl(self, keyexpr, "raw", handler))
 

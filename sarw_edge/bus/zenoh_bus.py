@@ -220,6 +220,17 @@ def _direct(fn: Callable[[Any], None], drop: Callable[[], None] | None = None) -
         return zenoh.handlers.Callback(fn, drop)
 
 
+def _pull(channel: Any, on_sample: Callable[[zenoh.Sample], None]) -> None:
+    """Deliver what a FIFO subscriber received until it is undeclared (its
+    channel closes). ``recv`` waits without the GIL."""
+    while True:
+        try:
+            sample = channel.recv()
+        except Exception:  # closed: undeclared, or the session closed
+            return
+        on_sample(sample)
+
+
 def _finish(query: zenoh.Query) -> None:
     """Finish a query: no more replies from us."""
     query.drop()  # type: ignore[no-untyped-call]
@@ -337,7 +348,7 @@ class ZenohBus(Bus):
         holder.append(d)
         return d
 
-    def subscribe_raw(self, keyexpr: str, handler: RawHandler) -> _Decl:
+    def subscribe_raw(self, keyexpr: str, handler: RawHandler, queue: int = 0) -> _Decl:
         self._check()
         holder: list[_Decl] = []
 
@@ -351,8 +362,16 @@ class ZenohBus(Bus):
             enc = str(sample.encoding) if sample.encoding is not None else None
             self.inbox.deliver(deliver, str(sample.key_expr), sample.payload.to_bytes(), enc)
 
-        d = self._declare(lambda: self.session.declare_subscriber(keyexpr, _direct(on_sample)), keyexpr)
+        if queue <= 0:
+            d = self._declare(lambda: self.session.declare_subscriber(keyexpr, _direct(on_sample)), keyexpr)
+            holder.append(d)
+            return d
+        # Zenoh's thread only pushes into a FIFO of its own (no Python, no GIL);
+        # a thread of ours takes the samples out and delivers them
+        fifo: Any = zenoh.handlers.FifoChannel(queue)
+        d = self._declare(lambda: self.session.declare_subscriber(keyexpr, fifo), keyexpr)
         holder.append(d)
+        threading.Thread(target=_pull, args=(d.obj.handler, on_sample), name=f"fifo {keyexpr}", daemon=True).start()
         return d
 
     def _declare(self, make: Callable[[], Any], keyexpr: str) -> _Decl:

@@ -10,6 +10,10 @@ reader, chunks broken up here so a bad chunk is known by its offset):
 * a file cut short (a crash, a full disk) ends at its last complete record:
   everything before is read, and the damage says where it stopped.
 
+A finished file says how many frames its recorder received and could not
+write (:attr:`Recording.unwritten`, from the ``sarw.recording.end`` record);
+a file without that record (cut short) cannot say.
+
 A file that is not MCAP at all raises :class:`~sarw_edge.errors.RecordingError`.
 """
 
@@ -25,10 +29,11 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from sarw_edge.errors import RecordingError
 from sarw_edge.protocol import keys
-from sarw_edge.recording.writer import METADATA_NAME, ROLE, ROLE_ANSWER, ROLE_DERIVED, ROLE_FRAME
+from sarw_edge.recording.writer import END_METADATA_NAME, METADATA_NAME, ROLE, ROLE_ANSWER, ROLE_DERIVED, ROLE_FRAME
 
 #: no record of ours is near this; a corrupted length field is caught early
 RECORD_LIMIT = 1 << 30
+BAD_END_RECORD = f"the end record ({END_METADATA_NAME}) holds values that are not frame counts"
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,12 @@ class Info:
     channels: dict[tuple[str, str], ChannelInfo] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
     damage: list[Damage] = field(default_factory=list)
+    #: frames received and not written, per cause (None: the file has no end record)
+    unwritten: dict[str, int] | None = None
+
+    @property
+    def unwritten_total(self) -> int | None:
+        return None if self.unwritten is None else sum(self.unwritten.values())
 
     @property
     def duration_s(self) -> float:
@@ -107,6 +118,9 @@ class Recording:
         self.damage: list[Damage] = []
         self.clean = False
         self.metadata: dict[str, str] = {}
+        #: after a pass: frames the recorder received and did not write, per
+        #: cause (None: no end record, the file was not finished)
+        self.unwritten: dict[str, int] | None = None
         with self._open() as f:
             head = f.read(8)
         if head != b"\x89MCAP0\r\n":
@@ -191,6 +205,10 @@ class Recording:
                 self._channels[rec.id] = rec
             elif isinstance(rec, Metadata) and rec.name == METADATA_NAME:
                 self.metadata = dict(rec.metadata)
+            elif isinstance(rec, Metadata) and rec.name == END_METADATA_NAME:
+                self.unwritten = _unwritten(rec.metadata)
+                if self.unwritten is None:
+                    self.damage.append(Damage(offset, BAD_END_RECORD))
             elif isinstance(rec, Message):
                 ch = self._channels.get(rec.channel_id)
                 if ch is None:
@@ -227,13 +245,17 @@ class Recording:
     def info(self) -> Info:
         """Counts, times and sizes per channel, from one pass over the file."""
         out = Info(self.path, self.size, False)
-        for _offset, rec in self._records():
+        for offset, rec in self._records():
             if isinstance(rec, Schema):
                 self._schemas[rec.id] = rec
             elif isinstance(rec, Channel):
                 self._channels[rec.id] = rec
             elif isinstance(rec, Metadata) and rec.name == METADATA_NAME:
                 out.metadata = dict(rec.metadata)
+            elif isinstance(rec, Metadata) and rec.name == END_METADATA_NAME:
+                out.unwritten = _unwritten(rec.metadata)
+                if out.unwritten is None:
+                    self.damage.append(Damage(offset, BAD_END_RECORD))
             elif isinstance(rec, Message):
                 ch = self._channels.get(rec.channel_id)
                 if ch is None:
@@ -258,7 +280,26 @@ class Recording:
         out.clean = self.clean
         out.damage = list(self.damage)
         self.metadata = out.metadata or self.metadata
+        self.unwritten = out.unwritten
         return out
+
+
+def _unwritten(meta: dict[str, str]) -> dict[str, int] | None:
+    """The per-cause counts of an end record (``unwritten.<cause>``, causes
+    with none left out); None when a value is not a count."""
+    out: dict[str, int] = {}
+    try:
+        total = int(meta.get("unwritten", "0"))
+        for k, v in meta.items():
+            if k.startswith("unwritten.") and int(v):
+                out[k.removeprefix("unwritten.")] = int(v)
+    except ValueError:
+        return None
+    if total < 0 or any(n < 0 for n in out.values()) or total < sum(out.values()):
+        return None
+    if total > sum(out.values()):  # a total without its causes
+        out["unknown"] = total - sum(out.values())
+    return out
 
 
 def _chunks(f: IO[bytes]) -> Iterator[tuple[int, str]]:
@@ -306,6 +347,15 @@ def format_info(info: Info) -> str:
             lines.append(
                 f"  {c.topic:<{width}}  {c.count:>7}  {rate}  {_size(c.bytes):>10}  {c.schema or '(no schema)'}"
             )
+    lines.insert(5, f"not written: {_unwritten_line(info)}")
     for d in info.damage:
         lines.append(f"damage:      {d}")
     return "\n".join(lines)
+
+
+def _unwritten_line(info: Info) -> str:
+    """How many frames the recorder received and could not write."""
+    if info.unwritten is None:
+        return "unknown (the file has no end record: a recorder that did not finish it)"
+    causes = ", ".join(f"{c} {n}" for c, n in sorted(info.unwritten.items()))
+    return f"{info.unwritten_total} frame(s)" + (f" ({causes})" if causes else "")

@@ -13,6 +13,12 @@ its last chunk (without the summary a clean stop writes). The file is
 written through :class:`_File`, which knows the offset of the last complete
 write: when the file system refuses bytes (full disk, ``RLIMIT_FSIZE``), the
 file is cut back to that record boundary and :class:`RecordingError` says so.
+
+What the recorder received and could not write (:meth:`McapSink.unwritten`)
+is counted per cause and, when a file is finished, stored in its
+``sarw.recording.end`` metadata record (``unwritten`` and
+``unwritten.<cause>``, the frames of that file's time): a file with that
+record and ``unwritten=0`` holds every frame its recorder received.
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ ROLE_ANSWER = "answer"  # a recorded query answer (model bytes, the coordinator'
 ROLE_DERIVED = "derived"  # a Foxglove channel drawn by the scene view
 PROFILE = "sarw"
 METADATA_NAME = "sarw.recording"
+#: written when a file is finished: what the recorder received and could not write
+END_METADATA_NAME = "sarw.recording.end"
 
 
 @dataclass(frozen=True)
@@ -119,6 +127,8 @@ class FileStats:
     first_ns: int | None = None
     last_ns: int = 0
     closed_cleanly: bool = False
+    #: frames received while this file was the current one and not written, per cause
+    unwritten: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -129,10 +139,16 @@ class SinkStats:
     payload_bytes: int = 0  # bytes of raw frames
     per_key: dict[str, int] = field(default_factory=dict)
     files: list[FileStats] = field(default_factory=list)
+    #: frames received and not written (all files), per cause
+    unwritten: dict[str, int] = field(default_factory=dict)
 
     @property
     def bytes_written(self) -> int:
         return sum(f.bytes for f in self.files)
+
+    @property
+    def unwritten_total(self) -> int:
+        return sum(self.unwritten.values())
 
 
 class McapSink:
@@ -190,7 +206,8 @@ class McapSink:
         self._writer = w
         self._channels.clear()
         self._schemas.clear()
-        self.stats.files.append(FileStats(path))
+        # what was not written before the first file opened belongs to it
+        self.stats.files.append(FileStats(path, unwritten={} if self.stats.files else dict(self.stats.unwritten)))
         w.start(profile=PROFILE, library="sarw-edge")
         w.add_metadata(METADATA_NAME, {**self.metadata, "file_index": str(self._index)})
         return w
@@ -218,6 +235,11 @@ class McapSink:
         if w is None or f is None:
             return
         try:
+            lost = self.stats.files[-1].unwritten
+            w.add_metadata(
+                END_METADATA_NAME,
+                {"unwritten": str(sum(lost.values())), **{f"unwritten.{c}": str(n) for c, n in sorted(lost.items())}},
+            )
             w.finish()  # type: ignore[no-untyped-call]
             self.stats.files[-1].closed_cleanly = True
         finally:
@@ -300,11 +322,22 @@ class McapSink:
         self._write(topic, schema, fox_schemas.MESSAGE_ENCODING, ROLE_DERIVED, data, log_ns, log_ns, 0)
         self.stats.derived += 1
 
+    def unwritten(self, cause: str, n: int = 1) -> None:
+        """Count ``n`` frames received and not written (``queue_full``, or the
+        cause of the write failure that stopped the recording): the current
+        file's end record says so."""
+        self.stats.unwritten[cause] = self.stats.unwritten.get(cause, 0) + n
+        if self.stats.files:
+            lost = self.stats.files[-1].unwritten
+            lost[cause] = lost.get(cause, 0) + n
+
     def close(self) -> None:
         """Finish the current file (chunk, indexes, summary, footer)."""
         if self.failed is not None:
             return
         try:
+            if self._writer is None and not self.stats.files and self.stats.unwritten:
+                self._open()  # nothing written, frames lost: the file says so
             self._finish_file()
         except RecordingError as err:
             self.failed = err

@@ -25,7 +25,7 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from types import FrameType
 from typing import Any
 
@@ -116,9 +116,11 @@ def record(ns: argparse.Namespace, settings: Any) -> int:
     node = _run_node("record", "record", ns, params, settings)
     st = node.recorder.sink.stats
     files = ", ".join(str(p) for p in node.recorder.sink.paths) or out
+    causes = ", ".join(f"{c} {n}" for c, n in sorted(st.unwritten.items()))
     print(
         f"recorded {st.frames} frames ({st.payload_bytes / 1e6:.1f} MB), {st.answers} query answers, "
-        f"{st.derived} derived messages into {files} ({st.bytes_written / 1e6:.1f} MB)",
+        f"{st.derived} derived messages into {files} ({st.bytes_written / 1e6:.1f} MB); "
+        f"{st.unwritten_total} frames received and not written" + (f" ({causes})" if causes else ""),
         file=sys.stderr,
     )
     if node.failed is not None:
@@ -147,6 +149,8 @@ def info(files: list[str], as_json: bool) -> int:
                 "metadata": inf.metadata,
                 "channels": [asdict(c) for c in inf.channels.values()],
                 "damage": [{"offset": d.offset, "what": d.what} for d in inf.damage],
+                # frames received and not written, per cause (null: the file was not finished)
+                "unwritten": inf.unwritten,
             }
             docs.append(doc)
         else:
@@ -157,6 +161,18 @@ def info(files: list[str], as_json: bool) -> int:
     if as_json:
         print(json.dumps(docs if len(docs) > 1 else docs[0], sort_keys=True))
     return code
+
+
+def blocking_publications(settings: Any, workspace: str) -> Any:
+    """``settings`` with the replay's publications on ``workspace`` under
+    Zenoh's ``block`` congestion control (``qos/publication``): a link that
+    cannot take a frame now delays the replay, where the default (``drop``)
+    would lose the frame. It replaces a config file's ``qos/publication``; a
+    ``--cfg qos/publication:...`` wins over it."""
+    from sarw_edge.protocol import keys
+
+    rule = {"key_exprs": [keys.workspace_pattern(workspace)], "config": {"congestion_control": "block"}}
+    return replace(settings, cfg=(f"qos/publication:{json.dumps([rule])}", *settings.cfg))
 
 
 def replay(ns: argparse.Namespace, settings: Any) -> int:
@@ -182,7 +198,8 @@ def replay(ns: argparse.Namespace, settings: Any) -> int:
         timer = threading.Timer(ns.duration, stop.set)
         timer.daemon = True
         timer.start()
-    bus = open_bus(player.target_workspace or "replay", settings)
+    ws = player.target_workspace or "replay"
+    bus = open_bus(ws, blocking_publications(settings, ws))
     show = None if ns.no_progress or not sys.stderr.isatty() else _stderr
     try:
         stats = play_live(bus, player, stop, show)

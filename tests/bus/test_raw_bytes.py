@@ -59,3 +59,24 @@ def test_raw_bytes_both_ways_with_their_encoding(pair: tuple[Bus, Bus]) -> None:
     assert wait_for(lambda: bool(bad()) and bool(rejected), 10, drain=b)
     # no encoding given: none of ours (zenoh reports its default, the memory bus None)
     assert "sarw." not in (bad()[0][2] or "")
+
+
+def test_a_queued_raw_subscription_delivers_in_order_and_ends_with_its_undeclaration(pair: tuple[Bus, Bus]) -> None:
+    """``queue``: Zenoh's thread pushes into a FIFO, a thread of the bus delivers from it."""
+    import threading
+
+    a, b = pair
+    raw: list[bytes] = []
+    sub = b.subscribe_raw(keys.pattern(WS, "ros"), lambda k, d, e: raw.append(d), queue=64)
+    key = keys.key(WS, "ros", topic="chatter")
+    assert wait_for(lambda: a.publish_bytes(key, b"route") or b"route" in raw, 20, drain=b)
+    sent = [i.to_bytes(2, "little") * 100 for i in range(200)]  # more than the FIFO holds at once
+    for data in sent:
+        a.publish_bytes(key, data)
+    assert wait_for(lambda: raw[-1:] == sent[-1:], 20, drain=b)
+    assert [d for d in raw if d != b"route"] == sent
+    sub.undeclare()
+    assert wait_for(lambda: not any(t.name.startswith("fifo ") for t in threading.enumerate()), 5)
+    a.publish_bytes(key, b"after")
+    b.inbox.drain(timeout=0.2)
+    assert b"after" not in raw

@@ -2,7 +2,14 @@
 game with a ``view`` node in the device file, ``sarw-edge record`` beside it
 (stopped with Ctrl-C), a test subscriber counting what it sees, and a
 Foxglove WebSocket client (``websockets``, the sdk's subprotocol) subscribed
-to the scene. Then a replay of the recording into a fresh workspace."""
+to the scene. Then a replay of the recording into a fresh workspace.
+
+The test subscriber's window lies inside the recorder's: it counts from a
+second after the recorder's presence (its subscription is declared before)
+and stops a second before the recorder is stopped. Both are clients of the
+game's router, each on a link with its own queue; the router waits for room
+on a link longer than Zenoh's default before it drops a frame, so every
+frame the test counts reached the recorder's link while it was subscribed."""
 
 from __future__ import annotations
 
@@ -55,6 +62,12 @@ def live_game(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveGame]:
     port, view_port = free_port(), free_port()
     ws = f"rec{port}"
     dev = live_game_device(port, ws, view_port)
+    # Zenoh's routers drop a frame when a link's queue stays full for 1 ms (congestion control
+    # `drop`); on a loaded machine that is a matter of which link's thread ran, so one subscriber
+    # gets a frame the other does not. This router waits 100 ms for room instead: a frame the
+    # test's subscriber sees reached the recorder's link too.
+    drop = "transport/link/tx/queue/congestion_control/drop"
+    dev["zenoh"]["cfg"] = [f"{drop}/wait_before_drop:100000", f"{drop}/max_wait_before_drop_fragments:1000000"]
     dev_path = tmp / "game.yaml"
     dev_path.write_text(yaml.safe_dump(dev, sort_keys=False))
     out = tmp / "game.mcap"
@@ -95,8 +108,10 @@ def live_game(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveGame]:
             bus.inbox.drain()
             view.stop.set()
             thread.join(5)
+            time.sleep(1.0)  # what the test saw last is on its way to the recorder too
             assert stop_process(rec, signal.SIGINT, timeout=30) == 0, process_log(rec)[-3000:]
             record_log = process_log(rec)
+        stop_process(up, signal.SIGINT, timeout=30)  # the game is done: the tests below run without it
         yield LiveGame(ws, out, seen, view, record_log)
     finally:
         view.stop.set()
@@ -112,12 +127,15 @@ def test_the_recording_holds_every_frame_a_subscriber_saw(live_game: LiveGame) -
         assert m.schema == f"sarw.{frame.SCHEMA}" and rec.schema_of(m.schema) is not None
         recorded.setdefault(m.topic, Counter())[m.data] += 1
     assert rec.clean and rec.damage == []  # Ctrl-C wrote the summary
+    assert rec.unwritten == {}  # its end record: every frame received was written
     assert "recorded" in live_game.record_log and "error" not in live_game.record_log
+    assert "; 0 frames received and not written" in live_game.record_log
     seen = live_game.seen
     assert sum(len(v) for v in seen.values()) > 200
     for key, frames in seen.items():
         missing = Counter(frames) - recorded.get(key, Counter())
-        assert not missing, f"{key}: {sum(missing.values())} of {len(frames)} frames seen but not recorded"
+        at = [i for i, f in enumerate(frames) if f in missing]
+        assert not missing, f"{key}: {sum(missing.values())} of {len(frames)} frames seen but not recorded (at {at})"
     # clouds and images too (the camera is on in the live game)
     assert any(k.endswith("/cloud_aug") for k in seen) and any(k.endswith("/color_aug") for k in seen)
     derived: dict[str, dict[str, Any]] = {}
@@ -151,8 +169,10 @@ def test_view_streams_the_holograms_with_their_owners(live_game: LiveGame) -> No
 
 
 def test_a_replay_into_a_fresh_workspace_delivers_the_same_frames_in_order(live_game: LiveGame) -> None:
-    """Rate 3: all frames, in recorded order, none lost, paced by the recorded
-    schedule (a replay as fast as possible would arrive in a fraction of it).
+    """Rate 3: all frames, in recorded order, none lost (the replay publishes
+    with Zenoh's ``block`` congestion control: a loaded machine delays frames,
+    it does not drop them), paced by the recorded schedule (a replay as fast
+    as possible would arrive in a fraction of it).
     Lateness against the schedule is measured by ``tools/bench/record.py``
     (``replay_timing_p99_ms``), not asserted: a loaded machine delays frames."""
     rate = 3.0
@@ -188,9 +208,10 @@ def test_record_info_summarises_the_live_recording(live_game: LiveGame) -> None:
     proc = sarw_edge("record", "info", str(live_game.path), "--json")
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
-    assert doc["clean"] and doc["damage"] == [] and doc["compression"] == ["zstd"]
+    assert doc["clean"] and doc["damage"] == [] and doc["compression"] == ["zstd"] and doc["unwritten"] == {}
     roles = Counter(c["role"] for c in doc["channels"])
     assert roles["frame"] > 20 and roles["answer"] >= 5 and roles["derived"] >= 8
     assert doc["metadata"]["workspace"] == live_game.workspace and doc["metadata"]["clock"] == "wall"
     text = sarw_edge("record", "info", str(live_game.path))
     assert "query answers" in text.stdout and "derived (Foxglove)" in text.stdout
+    assert "not written: 0 frame(s)" in text.stdout
