@@ -127,9 +127,11 @@ def test_the_page_loads_connects_and_shows_every_hologram(game: Game, tmp_path: 
 def test_the_keys_and_the_mouse_walk_and_look(game: Game) -> None:
     g = game
     before = state(g)["head"]
-    g.page.keyboard.down("KeyW")
-    g.page.wait_for_timeout(400)
-    g.page.keyboard.up("KeyW")
+    g.page.keyboard.down("KeyW")  # held until the head has gone 0.2 m (however slowly the page renders)
+    try:
+        wait_page(g, f"() => window.sarwApp.state.head[0] - {before[0]} > 0.2", 10)
+    finally:
+        g.page.keyboard.up("KeyW")
     after = state(g)["head"]
     assert after[0] - before[0] > 0.2  # facing +x at the start: forward is +x
     assert after[1] == pytest.approx(before[1], abs=1e-6) and after[2] == pytest.approx(1.6)

@@ -177,19 +177,23 @@ def test_the_emulated_head_pose_reaches_the_bus(xr: XR) -> None:
     got = remote(x, "get_transform", {"device": "headset"})
     assert got["position"] == pytest.approx(three(place), abs=1e-4)  # looking does not move it
 
+    # it looks at the bottle: forward along ROS +x and down
+    d = (bx - place[0], by - place[1], BOTTLE_MIDDLE_Z - place[2])
+    n = math.hypot(*d)
+
+    def facing(h: Any) -> float:
+        return sum(a * b / n for a, b in zip(forward(h.pose.orientation), d, strict=True))
+
     def there() -> bool:
+        # the place and the look are two calls: a frame between them has the one without the other
         h = x.last_head()
-        return h is not None and h.pose.position == pytest.approx(place, abs=1e-3)
+        return h is not None and h.pose.position == pytest.approx(place, abs=1e-3) and facing(h) > 0.999
 
     assert x.ws.wait(there, 5), (x.last_head(), state(x))
     h = x.last_head()
     assert h is not None
     assert h.human_id == x.ws.human and h.header.frame_id == f"holo/{x.ws.human}"
-    # it looks at the bottle: forward along ROS +x and down
-    d = (bx - place[0], by - place[1], BOTTLE_MIDDLE_Z - place[2])
-    n = math.hypot(*d)
-    f = forward(h.pose.orientation)
-    assert sum(a * b / n for a, b in zip(f, d, strict=True)) > 0.999, (f, d)
+    assert facing(h) > 0.999, (forward(h.pose.orientation), d)
     assert state(x)["head"] == pytest.approx(list(place), abs=1e-3)
 
 

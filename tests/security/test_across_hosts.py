@@ -146,10 +146,12 @@ def test_status_on_each_devices_loopback_shows_what_its_rules_let_it_see(the_lab
         assert [s["device_id"] for s in doc["supervised"]] == [dev], out[host]
         assert doc["seen_from"]["device"] == dev
         assert {n["node_id"] for n in doc["supervised"][0]["nodes"]} == files[host]
-        # its live nodes are its running ones (the referee finishes with the game), each with its health
+        # its running nodes are live, each with its health; the referee finishes with the game, and
+        # a node that has just finished may still be seen live for a moment (its token outlives it)
         running = {n["node_id"] for n in doc["supervised"][0]["nodes"] if n["state"] == "running"}
-        assert running and {n["node"] for n in doc["nodes"] if n["device"] == dev} == running
-        assert [n["health"] for n in doc["nodes"] if n["device"] == dev] == [True] * len(running)
+        live = {n["node"]: n for n in doc["nodes"] if n["device"] == dev}
+        assert running and running <= set(live) <= files[host], (running, live)
+        assert all(live[n]["health"] is True for n in running), live
         assert not [n for n in doc["nodes"] if n["health"] is False], doc["nodes"]
         unseen = sorted(f"{n['device']}/{n['node']}" for n in doc["nodes"] if n["health"] is None)
         assert unseen == doc["not_visible"]["health"]
