@@ -141,6 +141,15 @@ def test_status_on_each_devices_loopback_shows_what_its_rules_let_it_see(the_lab
     procs = {h: start(h, "status", "--json", "-w", "lab") for h in DEVICES}
     out = {h: p.communicate(timeout=60) for h, p in procs.items()}
     docs = {h: json.loads(o) for h, (o, _e) in out.items()}
+    # nodes their supervisors no longer run (the referee once the game is over): one seen live for a moment
+    # after it finished reports no health worth asserting
+    finished = {
+        (d["device_id"], n["node_id"])
+        for doc in docs.values()
+        for d in doc["supervised"]
+        for n in d["nodes"]
+        if n["state"] != "running"
+    }
     for host, dev in DEVICES.items():
         doc = docs[host]
         assert [s["device_id"] for s in doc["supervised"]] == [dev], out[host]
@@ -152,7 +161,9 @@ def test_status_on_each_devices_loopback_shows_what_its_rules_let_it_see(the_lab
         live = {n["node"]: n for n in doc["nodes"] if n["device"] == dev}
         assert running and running <= set(live) <= files[host], (running, live)
         assert all(live[n]["health"] is True for n in running), live
-        assert not [n for n in doc["nodes"] if n["health"] is False], doc["nodes"]
+        assert not [n for n in doc["nodes"] if n["health"] is False and (n["device"], n["node"]) not in finished], doc[
+            "nodes"
+        ]
         unseen = sorted(f"{n['device']}/{n['node']}" for n in doc["nodes"] if n["health"] is None)
         assert unseen == doc["not_visible"]["health"]
         assert doc["not_visible"]["supervised"] == sorted(set(DEVICES.values()) - {dev})
