@@ -167,11 +167,13 @@ def test_status_on_each_devices_loopback_shows_what_its_rules_let_it_see(the_lab
         unseen = sorted(f"{n['device']}/{n['node']}" for n in doc["nodes"] if n["health"] is None)
         assert unseen == doc["not_visible"]["health"]
         assert doc["not_visible"]["supervised"] == sorted(set(DEVICES.values()) - {dev})
-    every = {(n["device"], n["node"]) for n in docs["coord"]["nodes"]}
+    # each host asked at its own moment: a finished node may be live in one answer and gone from another
+    every = {(n["device"], n["node"]) for n in docs["coord"]["nodes"]} - finished
     assert {d for d, _n in every} == set(DEVICES.values())
     assert docs["coord"]["not_visible"]["health"] == []
-    assert {(n["device"], n["node"]) for n in docs["robot"]["nodes"]} == every
-    assert docs["robot"]["not_visible"]["health"] == sorted(f"{d}/{n}" for d, n in every if d != "robot1")
+    assert {(n["device"], n["node"]) for n in docs["robot"]["nodes"]} - finished == every
+    unseen_by_robot = [u for u in docs["robot"]["not_visible"]["health"] if tuple(u.split("/", 1)) not in finished]
+    assert unseen_by_robot == sorted(f"{d}/{n}" for d, n in every if d != "robot1")
     assert docs["gw"]["not_visible"]["nodes"] == ["coordinator", "robot1"]
 
 
