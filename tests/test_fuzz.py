@@ -1,4 +1,4 @@
-"""The fuzzing stays (issue 11, item 6): every decoder of outside input gets a
+"""The fuzzing stays: every decoder of outside input gets a
 short run of mutated and random inputs; none may raise anything but the
 project's own errors. ``tools/fuzz.py`` runs the same targets for millions."""
 

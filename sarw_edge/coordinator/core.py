@@ -1,7 +1,7 @@
 """The coordinator's state machine: the authoritative hologram table and its
 ownership rules, sans I/O. ``handle(event, now) -> list[Effect]``.
 
-Rules (paper section III-D; issue 5):
+Rules (paper section III-D):
 
 * **Exclusive ownership.** A hologram has at most one owner. A claim never
   takes a hologram from its holder: it is refused naming the owner. The

@@ -37,7 +37,7 @@ reaction_time (s)      N(0.45, 0.08), clipped [0.25, 0.8]     choice reaction ti
 reach (m)              0.9 (fixed)                            modelling choice: arm's reach (0.44 stature,
                                                               Drillis & Contini) plus the HoloLens hand-ray
                                                               interaction range; the human walks up to a
-                                                              hologram before grabbing it, as the issue asks
+                                                              hologram before grabbing it, as a person does
 pitch range (deg)      -60 .. +45 (fixed)                     active cervical flexion / extension of adults,
                                                               about 45-60 / 60-75 deg (Youdas et al. 1992, Phys
                                                               Ther 72:770-780), with some trunk bending to look

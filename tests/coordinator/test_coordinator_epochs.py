@@ -1,4 +1,4 @@
-"""Versions never go backwards across coordinator incarnations (issue 11, item 3):
+"""Versions never go backwards across coordinator incarnations:
 the journaled epoch, the mirrors' rules, the journal by default, the preload."""
 
 from __future__ import annotations

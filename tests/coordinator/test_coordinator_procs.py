@@ -200,7 +200,7 @@ def test_coordinator_killed_mid_carry_restarts_intact(net: tuple[int, ZenohBus],
 def test_a_release_during_an_outage_is_delivered_when_the_coordinator_is_back(
     net: tuple[int, ZenohBus], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Issue 11, findings 3 and 4: the holder puts the hologram down while the
+    """The holder puts the hologram down while the
     coordinator is down. The coordinator names no ``db`` (as in the shipped
     simulation files) and journals in its device's run directory, so it comes
     back with its table; the restored lease would then stay with the (alive)

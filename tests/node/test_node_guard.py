@@ -1,4 +1,4 @@
-"""The node kit's one guard (issue 11, item 1): input errors are rejections, bugs
+"""The node kit's one guard: input errors are rejections, bugs
 are counted and survived, a corrupt state stops the node with a clear message."""
 
 from __future__ import annotations

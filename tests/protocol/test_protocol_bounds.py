@@ -1,7 +1,6 @@
 """Numbers checked at the door: physical bounds the schema states (positions
 within a kilometre, focal lengths positive, image sizes that fit), big
-integers, and a mesh's faces that must index its vertices (issue 11, findings
-2 and 9)."""
+integers, and a mesh's faces that must index its vertices."""
 
 from __future__ import annotations
 

@@ -90,7 +90,7 @@ def test_up_restarts_a_killed_node_with_a_new_incarnation(tmp_path: Path) -> Non
         assert got["e2"]["incarnation"] == before["e2"]
         assert got["e1"]["kind"] == "echo" and got["e1"]["state"] == "running"
         assert got["e2"]["counters"]["received"] > 0
-        # the supervisor kept e1's first incarnation and how it ended (issue 11, item 2)
+        # the supervisor kept e1's first incarnation and how it ended
         (box,) = doc["supervised"]
         hist = {n["node_id"]: n for n in box["nodes"]}
         e1 = hist["e1"]

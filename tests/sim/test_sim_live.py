@@ -1,6 +1,6 @@
 """The live game over real processes: ``sarw-edge up`` of a device file that
 plays the compact scenario ends by itself, exit 0, every hologram collected,
-and survives the faults of issue 11 on the way (one game shared by the drills):
+and survives the fault drills on the way (one game shared by the drills):
 
 * kill -9 of the coordinator while the robot carries a hologram (the device
   file names no ``db``: the coordinator journals in the run's temporary

@@ -1,4 +1,4 @@
-"""Nodes rejoin a running game (issue 11, item 5), under the lockstep driver:
+"""Nodes rejoin a running game, under the lockstep driver:
 a robot agent killed while it carries a hologram comes back as a new
 incarnation, learns from the referee that the game runs, and the game
 completes; the referee answers where the game stands."""

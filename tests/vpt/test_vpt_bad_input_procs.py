@@ -1,4 +1,4 @@
-"""A VPT worker process survives bad meshes (issue 11, finding 2): a mesh whose
+"""A VPT worker process survives bad meshes: a mesh whose
 faces index past its vertices (10^9), a negative index, faces without
 vertices. Each is a counted rejection; the worker keeps its incarnation and
 goes on serving, and builds a good mesh sent after them."""

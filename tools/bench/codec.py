@@ -1,4 +1,4 @@
-"""Benchmarks of the wire protocol (issue 2). One JSON object per line.
+"""Benchmarks of the wire protocol. One JSON object per line.
 
 * ``codec_pose_roundtrip_us``: ``encode`` + ``decode`` of a RobotPose frame
   (validated, made into the typed frame). Baseline: the same data as a plain

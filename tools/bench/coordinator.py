@@ -1,4 +1,4 @@
-"""Benchmarks of the coordinator (issue 5). One JSON object per line.
+"""Benchmarks of the coordinator. One JSON object per line.
 
 * ``claims_per_s``: the core alone, claim + refused claim + release cycles
   over a 200-hologram table; baseline: the same rules as a naive pure

@@ -1,4 +1,4 @@
-"""Benchmarks of surviving faults (issue 11). One JSON object per line.
+"""Benchmarks of surviving faults. One JSON object per line.
 
 * ``coordinator_recovery_ms``: ``sarw-edge up`` of a device whose coordinator
   (the shipped settings: no ``db``, six holograms preloaded) is killed with

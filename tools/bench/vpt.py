@@ -1,4 +1,4 @@
-"""Benchmarks of visual perspective taking (issue 4). One JSON object per line.
+"""Benchmarks of visual perspective taking. One JSON object per line.
 
 The scene: an 8 x 8 x 2.5 m room (floor, ceiling, walls, two tables with
 legs, a shelf, boxes) meshed like a spatial map, triangles of about 7 cm with
