@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sarw_edge.errors import ConfigError, SarwError
-from sarw_edge.store.sqlite import check_db_path
+from sarw_edge.store.sqlite import check_db_path, in_transaction
 from sarw_edge.workspace.referee import Collected, Ended
 
 FORMAT = "sarw-game-referee 1"
@@ -322,15 +322,8 @@ class RefereeJournal:
         return True
 
     def _run(self, fn: Callable[[sqlite3.Connection], object]) -> None:
-        db = self._db
         try:
-            db.execute("BEGIN IMMEDIATE")
-            try:
-                fn(db)
-            except BaseException:
-                db.execute("ROLLBACK")
-                raise
-            db.execute("COMMIT")
+            in_transaction(self._db, fn)
         except sqlite3.Error as err:
             raise JournalWriteError(f"journal {self.path!r}: write failed: {err}", field="db") from err
         self.commits += 1

@@ -99,6 +99,18 @@ def _row_values(r: Row) -> tuple[object, ...]:
     return (r.hologram_id, r.model_hash, *p, *q, r.version, r.owner, kind, r.token, r.offer_to)
 
 
+def in_transaction(db: sqlite3.Connection, fn: Callable[[sqlite3.Connection], object]) -> None:
+    """Run ``fn(db)`` in one immediate transaction: committed whole, or rolled
+    back when it raises (``sqlite3.Error`` goes to the caller)."""
+    db.execute("BEGIN IMMEDIATE")
+    try:
+        fn(db)
+    except BaseException:
+        db.execute("ROLLBACK")
+        raise
+    db.execute("COMMIT")
+
+
 def check_db_path(path: str, create_dir: bool) -> None:
     """A journal file's directory exists, or may be created (``create_dir``):
     a typo in a path is an error, not a new directory somewhere."""
@@ -220,15 +232,8 @@ class Store:
         return len(ops)
 
     def _run(self, fn: Callable[[sqlite3.Connection], object]) -> None:
-        db = self._db
         try:
-            db.execute("BEGIN IMMEDIATE")
-            try:
-                fn(db)
-            except BaseException:
-                db.execute("ROLLBACK")
-                raise
-            db.execute("COMMIT")
+            in_transaction(self._db, fn)
         except sqlite3.Error as err:
             raise CoordinatorError(f"journal {self.path!r}: write failed: {err}", field="db", cause="journal") from err
         self.commits += 1
