@@ -18,7 +18,7 @@ The coordinator's liveliness token (``coord/epoch/<n>``) tells the mirror
 which incarnation is current (:meth:`coordinator_up`): an epoch lower than
 the mirror's (a journal lost, so the counter started again) is taken as
 current too, and its snapshot asked for. Mirrors: the nodes' table
-(:mod:`sarw_edge.kinds._hologram_table`), the VPT worker's, the gateway's and
+(:mod:`sarw_edge.node.hologram_table`), the VPT worker's, the gateway's and
 :class:`~sarw_edge.manipulation.ClaimLink`'s.
 
 States come from the live coordinator only (the security rules): once a

@@ -40,8 +40,8 @@ from sarw_edge.errors import ConfigError, ModelError, TransformError
 from sarw_edge.geometry import TransformBuffer, invert_transform, matrix_from_pose_msg
 from sarw_edge.geometry.camera import camera_mount
 from sarw_edge.holograms.cache import ModelCache
-from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.node.base import Node
+from sarw_edge.node.hologram_table import HologramTable
 from sarw_edge.node.uses import TABLE, Uses
 from sarw_edge.perception import PlacedHologram, SampleSpec, augment_cloud, place_holograms
 from sarw_edge.protocol.frames import Frame, HologramState, ModelBlob, PointCloud, RobotPose, Transforms

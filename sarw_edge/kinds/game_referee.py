@@ -52,8 +52,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from sarw_edge.errors import ConfigError
-from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.node.base import Node
+from sarw_edge.node.hologram_table import HologramTable
 from sarw_edge.node.uses import TABLE, Uses
 from sarw_edge.params import file_param
 from sarw_edge.protocol.frames import (

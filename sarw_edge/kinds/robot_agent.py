@@ -74,11 +74,11 @@ from numpy.typing import NDArray
 from sarw_edge.errors import ConfigError, PlanningError
 from sarw_edge.geometry import matrix_from_pose_msg, matrix_from_yaw, pose_msg_from_matrix, yaw_from_quat
 from sarw_edge.holograms.cache import ModelCache
-from sarw_edge.kinds._game import GameWatch
-from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.kinds._robot_agent_params import Delivery, Phase, RobotAgentParams, _check_map, game_of
 from sarw_edge.manipulation import Carry, CarryState, ClaimLink, ClaimStatus, ClaimView, GroundRule
 from sarw_edge.node.base import Node
+from sarw_edge.node.game_watch import GameWatch
+from sarw_edge.node.hologram_table import HologramTable
 from sarw_edge.node.uses import GAME, TABLE, Uses, claims, offers
 from sarw_edge.planning import Candidate, OccupancyGrid, allocate, rank_targets
 from sarw_edge.planning.planner import planner_by_name

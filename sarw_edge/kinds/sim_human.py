@@ -34,10 +34,10 @@ import numpy as np
 
 from sarw_edge.errors import ConfigError
 from sarw_edge.geometry import pose_msg_from_matrix
-from sarw_edge.kinds._game import GameWatch
-from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.manipulation import ClaimLink, ClaimStatus, ClaimView
 from sarw_edge.node.base import Node
+from sarw_edge.node.game_watch import GameWatch
+from sarw_edge.node.hologram_table import HologramTable
 from sarw_edge.node.uses import GAME, TABLE, Uses, accepts, claims
 from sarw_edge.params import file_param
 from sarw_edge.protocol.frames import AgentKind, HeadPose, RobotPose

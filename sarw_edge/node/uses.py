@@ -200,10 +200,10 @@ def bound(entry: Entry) -> frozenset[str]:
     return frozenset(n for n, t in entry.ids if "{" in t or "*" not in t)
 
 
-#: a mirror of the coordinator's table (:class:`~sarw_edge.kinds._hologram_table.HologramTable`)
+#: a mirror of the coordinator's table (:class:`~sarw_edge.node.hologram_table.HologramTable`)
 TABLE = Uses(subscribes=("holograms.state", "hologram.state"), queries=("coord.snapshot",), watches=("coord.epoch",))
 
-#: following the game (:class:`~sarw_edge.kinds._game.GameWatch`): its events, the referee's state
+#: following the game (:class:`~sarw_edge.node.game_watch.GameWatch`): its events, the referee's state
 GAME = Uses(subscribes=("game.events",), queries=("game.state",))
 
 

@@ -9,10 +9,10 @@ import pytest
 
 from sarw_edge.coordinator.mirror import TableMirror
 from sarw_edge.errors import ConfigError
-from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.kinds.claimer import Claimer
 from sarw_edge.kinds.coordinator import CoordinatorNode
 from sarw_edge.node import Lockstep, Node, NoParams
+from sarw_edge.node.hologram_table import HologramTable
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, HologramRemove, HologramState, HologramStates, Pose, Reply
 from sarw_edge.store import ENV_RUN_DIR, journal_path

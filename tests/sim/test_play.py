@@ -19,10 +19,10 @@ from sarw_edge.coordinator.mirror import TableMirror
 from sarw_edge.geometry import matrix_from_pose_msg, yaw_of_transform
 from sarw_edge.geometry.quaternions import quat_from_yaw
 from sarw_edge.kinds import node_class
-from sarw_edge.kinds._game import GameWatch
-from sarw_edge.kinds._hologram_table import HologramTable
 from sarw_edge.manipulation import ClaimLink, ClaimStatus
 from sarw_edge.node.base import Node
+from sarw_edge.node.game_watch import GameWatch
+from sarw_edge.node.hologram_table import HologramTable
 from sarw_edge.node.lockstep import Lockstep
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import AgentKind, Frame, GameEvent, HeadPose, HologramStates, Pose, VptObjects
