@@ -9,9 +9,16 @@ real drivers and localiser would.
   dynamic ``map -> <id>/base_link`` and, once a second, the static
   ``<id>/base_link -> <id>/camera`` (``camera_mount``);
 * a ray-cast RGB-D camera (:mod:`sarw_edge.sim.camera`) at ``camera_hz``
-  (0: off): ``cloud`` (PointCloud in ``<id>/camera``, the optical frame),
-  ``color`` (rgb8), ``depth`` (16UC1 mm, registered to colour),
-  ``camera_info``;
+  (0: off) of ``camera_width`` x ``camera_height`` pixels: ``cloud``
+  (PointCloud in ``<id>/camera``, the optical frame; ``camera_cloud: false``
+  leaves it out), ``color`` (rgb8), ``depth`` (16UC1 mm, registered to
+  colour), ``camera_info``. Every human it can see is drawn in it as a
+  photograph of a real person (:mod:`sarw_edge.sim.photo`: upright at the
+  head's place, turned with it, not drawn when facing more than
+  ``photo_facing_deg`` away), so that a real ``human-detector`` on
+  ``color`` finds them; ``camera_room_step`` casts the room's rays on every
+  n-th pixel only (at 640 x 480, 4 makes a frame about 16 times cheaper and
+  leaves the people sharp);
 * the person detector on that camera at ``keypoints_hz`` (0: off):
   ``keypoints`` (BodyKeypoints, eyes/nose/neck in the camera frame, noise
   ``keypoint_noise_m``) for each human whose head it sees (in its field of
@@ -46,7 +53,7 @@ the true base at every step.
 Every rate comes from the device file. With ``motion: bus`` the base is
 someone else's (a ROS 2 robot through the ``ros2-bridge``): the node takes
 the robot's pose from ``robot/<id>/pose``, moves nothing and publishes only
-the person detector's keypoints (there are no rendered people to detect).
+the simulated person detector's keypoints.
 """
 
 from __future__ import annotations
@@ -96,6 +103,9 @@ class SimRobotParams:
     keypoints_hz: float = 5.0
     camera_width: int = 64
     camera_height: int = 40
+    camera_room_step: int = 1
+    camera_cloud: bool = True
+    photo_facing_deg: float = 60.0
     keypoint_noise_m: float = 0.02
     pose_noise_m: float = 0.0
     camera_mount: list[float] = field(default_factory=lambda: [0.10, 0.0, 0.45, 0.0, 0.0, 0.0])
@@ -192,6 +202,14 @@ class SimRobot(Node[SimRobotParams]):
         m = p.camera_mount
         self.T_base_cam = camera_mount(m[:3], m[3], m[4], m[5])
         self.camera = CameraModel(p.camera_width, p.camera_height)
+        step = p.camera_room_step
+        if step < 1 or p.camera_width % step or p.camera_height % step:
+            raise ConfigError(
+                f"camera_room_step: expected a divisor of camera_width and camera_height, got {step}",
+                field="camera_room_step",
+            )
+        if not 0.0 <= p.photo_facing_deg <= 180.0:
+            raise ConfigError(f"photo_facing_deg: expected 0-180, got {p.photo_facing_deg}", field="photo_facing_deg")
         mesh = self.world.room_mesh
         self.caster = make_caster(mesh.vertices, mesh.faces)
         #: the simulated humans' true heads (T_map_head)
@@ -387,13 +405,23 @@ class SimRobot(Node[SimRobotParams]):
     def _publish_camera(self, now: float, T_map_cam: np.ndarray) -> None:
         rid = self.params.robot_id
         cam = self.camera
-        fr = render(self.caster, cam, T_map_cam, self.world.scenario.room.height)
+        p = self.params
+        fr = render(
+            self.caster,
+            cam,
+            T_map_cam,
+            self.world.scenario.room.height,
+            people=self.humans(now),
+            room_step=p.camera_room_step,
+            max_facing_deg=p.photo_facing_deg,
+        )
         h = self.header(self.cam_frame, stamp=now, stream="camera")
         self.publish(
             self.key("robot.camera_info", robot_id=rid),
             CameraInfo(h, rid, cam.width, cam.height, cam.fx, cam.fx, cam.cx, cam.cy, []),
         )
-        self.publish(self.key("robot.cloud", robot_id=rid), PointCloud(h, rid, fr.points, fr.colors))
+        if p.camera_cloud:
+            self.publish(self.key("robot.cloud", robot_id=rid), PointCloud(h, rid, fr.points, fr.colors))
         self.publish(self.key("robot.color", robot_id=rid), Image(h, rid, "rgb8", fr.rgb))
         self.publish(self.key("robot.depth", robot_id=rid), Image(h, rid, "16UC1", fr.depth_mm))
         self.count("frames")

@@ -7,6 +7,8 @@ each pixel centre against the room's real surfaces (holograms are virtual:
 the camera does not see them; the augmentation nodes add them). Colour is a
 flat shade per surface class (floor, walls, furniture) darkened with
 distance: enough for the augmentation and the displays, not a renderer.
+Humans passed as ``people`` are drawn as a photograph of a person
+(:mod:`sarw_edge.sim.photo`), so that a real person detector finds them.
 
 Kinect v2 figures (Microsoft's specification, approximate): colour field of
 view 84.1 x 53.8 deg, depth range 0.5-4.5 m.
@@ -20,7 +22,7 @@ right eye, nose and neck in the camera frame with Gaussian noise
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +30,7 @@ from numpy.typing import NDArray
 from sarw_edge.geometry.camera import camera_mount
 from sarw_edge.geometry.head import LEFT_EYE, NECK, NOSE, RIGHT_EYE
 from sarw_edge.protocol.frames import Detection, Keypoint, KeypointSpace
+from sarw_edge.sim.photo import MAX_FACING_DEG, draw_people
 from sarw_edge.vpt.raycast import RayCaster
 
 FloatArray = NDArray[np.float64]
@@ -83,9 +86,28 @@ class Frame:
     rgb: NDArray[np.uint8]
 
 
-def render(caster: RayCaster, model: CameraModel, T_map_cam: FloatArray, room_height: float) -> Frame:
-    """Ray-cast one frame from the camera at ``T_map_cam`` (4, 4)."""
-    dirs_cam = model.rays()
+def render(
+    caster: RayCaster,
+    model: CameraModel,
+    T_map_cam: FloatArray,
+    room_height: float,
+    people: dict[str, FloatArray] | None = None,
+    room_step: int = 1,
+    max_facing_deg: float = MAX_FACING_DEG,
+) -> Frame:
+    """Ray-cast one frame from the camera at ``T_map_cam`` (4, 4).
+
+    ``people`` (id -> T_map_head) are drawn into it at full resolution as a
+    photograph of a person (:func:`sarw_edge.sim.photo.draw_people`).
+    ``room_step`` > 1 casts the room's rays on every ``room_step``-th pixel
+    of each row and column and repeats them (the room is flat shades; a
+    detector needs the people sharp, not the walls); the cloud then has one
+    point per cast ray, taken from the final image (people included)."""
+    s = int(room_step)
+    if s < 1 or model.width % s or model.height % s:
+        raise ValueError(f"room_step {room_step}: expected a divisor of {model.width} and {model.height}")
+    cast = model if s == 1 else replace(model, width=model.width // s, height=model.height // s)
+    dirs_cam = cast.rays()
     R, t = T_map_cam[:3, :3], T_map_cam[:3, 3]
     dirs_map = dirs_cam @ R.T
     dist = caster.first_hit_distance(t, dirs_map)
@@ -100,9 +122,37 @@ def render(caster: RayCaster, model: CameraModel, T_map_cam: FloatArray, room_he
     rgb = (shade * fade[:, None]).astype(np.uint8)
     rgb[~ok] = 0
     z_cam = np.where(ok, dist * dirs_cam[:, 2], 0.0)
-    depth = np.round(z_cam * 1000.0).astype(np.uint16).reshape(model.height, model.width)
-    pts = (dirs_cam[ok] * dist[ok, None]).astype(np.float32)
-    return Frame(pts, rgb[ok], depth, rgb.reshape(model.height, model.width, 3))
+    depth = np.round(z_cam * 1000.0).astype(np.uint16).reshape(cast.height, cast.width)
+    image = rgb.reshape(cast.height, cast.width, 3)
+    if s > 1:
+        image = np.ascontiguousarray(np.repeat(np.repeat(image, s, axis=0), s, axis=1))
+        depth = np.ascontiguousarray(np.repeat(np.repeat(depth, s, axis=0), s, axis=1))
+    drawn = people and draw_people(
+        image,
+        depth,
+        model.fx,
+        model.fx,
+        model.cx,
+        model.cy,
+        T_map_cam,
+        people,
+        max_facing_deg=max_facing_deg,
+        min_range=model.min_range,
+    )
+    if not drawn and s == 1:
+        pts = (dirs_cam[ok] * dist[ok, None]).astype(np.float32)
+        return Frame(pts, rgb[ok], depth, image)
+    # the cloud from the final image, at the cast rays' pixels (their centres
+    # in the full image), each ray scaled to that pixel's z
+    rows = np.arange(cast.height) * s + s // 2
+    cols = np.arange(cast.width) * s + s // 2
+    z_mm = depth[np.ix_(rows, cols)].reshape(-1)
+    colours = image[np.ix_(rows, cols)].reshape(-1, 3)
+    u, v = np.meshgrid(cols.astype(np.float64), rows.astype(np.float64))
+    rays = np.stack([(u - model.cx) / model.fx, (v - model.cy) / model.fx, np.ones_like(u)], -1).reshape(-1, 3)
+    keep = z_mm > 0
+    pts = (rays[keep] * (z_mm[keep].astype(np.float64) / 1000.0)[:, None]).astype(np.float32)
+    return Frame(pts, np.ascontiguousarray(colours[keep]), depth, image)
 
 
 def head_keypoints(T_map_head: FloatArray) -> dict[str, FloatArray]:

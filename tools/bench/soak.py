@@ -49,7 +49,9 @@ play (every node's health seen, a game started, every headset aligned to
 * ``soak_games``: games started during the measurement.
 * ``soak_cpu_pct``: the machine's CPU use over the run (``/proc/stat``, all
   cores: 100 is every core busy), with the share of the workspace's own
-  processes, so that a reader picks the highest ``--rate-multiple`` under 70.
+  processes, so that a reader picks the highest ``--rate-multiple`` under 70,
+  and ``niced_pct``, the share of processes at a positive nice value (other
+  work the machine ran at low priority meanwhile).
 
 Every line carries its ``rate_multiple``; several (``--rate-multiple 1 2 4``)
 run one soak after another. ``--node-mode client`` has the nodes join the
@@ -79,22 +81,21 @@ from typing import Any
 
 import yaml
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from sarw_edge.errors import SarwError  # noqa: E402
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.codec import decode  # noqa: E402
-from sarw_edge.protocol.frames import (  # noqa: E402
+from sarw_edge.errors import SarwError
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.codec import decode
+from sarw_edge.protocol.frames import (
     DeviceReport,
     GameEvent,
     HologramMove,
     HologramMoves,
     HologramStates,
 )
-from sarw_edge.recording.reader import Recording  # noqa: E402
-from tests.support.foxglove import ViewClient  # noqa: E402
-from tests.support.procs import free_port, listening, open_test_bus, process_log, spawn, stop_process  # noqa: E402
+from sarw_edge.recording.reader import Recording
+from sarw_testkit.foxglove import ViewClient
+from sarw_testkit.procs import free_port, listening, open_test_bus, process_log, spawn, stop_process
+
+REPO = Path(__file__).resolve().parents[2]
 
 BASE = REPO / "deploy" / "sim-team.yaml"
 WORKSPACE = "soak"
@@ -213,16 +214,19 @@ def cpu_s(pid: int) -> float | None:
         return None
 
 
-def machine_cpu() -> tuple[float, float]:
-    """(busy, total) jiffies of every core together, from /proc/stat."""
+def machine_cpu() -> tuple[float, float, float]:
+    """(busy, total, niced) jiffies of every core together, from /proc/stat
+    (niced: the part of busy spent by processes at a positive nice value)."""
     f = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
     idle = f[3] + (f[4] if len(f) > 4 else 0)  # idle + iowait
     total = sum(f[:8])  # guest time is already in user
-    return float(total - idle), float(total)
+    return float(total - idle), float(total), float(f[1])
 
 
-def cpu_pct(a: tuple[float, float], b: tuple[float, float]) -> float:
-    return 100.0 * (b[0] - a[0]) / (b[1] - a[1]) if b[1] > a[1] else 0.0
+def cpu_pct(a: tuple[float, float, float], b: tuple[float, float, float], niced: bool = False) -> float:
+    """Busy share between two readings (``niced``: the niced processes' share only)."""
+    i = 2 if niced else 0
+    return 100.0 * (b[i] - a[i]) / (b[1] - a[1]) if b[1] > a[1] else 0.0
 
 
 def slope_per_h(points: list[tuple[float, float]]) -> float:
@@ -536,7 +540,7 @@ def run(ns: argparse.Namespace) -> list[dict[str, Any]]:
             with tap.lock:
                 tap.counting = True
             cpu_start = machine_cpu()
-            window_cpu: list[tuple[float, float]] = [cpu_start]
+            window_cpu: list[tuple[float, float, float]] = [cpu_start]
             next_sample = m0
             next_window = m0 + ns.window_s
             while True:
@@ -701,6 +705,7 @@ def run(ns: argparse.Namespace) -> list[dict[str, Any]]:
             "%",
             cores=ncpu,
             workspace_pct=round(100.0 * ws_cpu_total / span / ncpu, 1),
+            niced_pct=round(cpu_pct(cpu_start, cpu_end, niced=True), 1),
             window_max_pct=round(max(window_pcts), 1),
             seconds=round(span, 1),
             startup_s=round(started_s, 1),
