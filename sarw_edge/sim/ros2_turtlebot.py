@@ -17,8 +17,16 @@ transient-local):
 * ``map`` (OccupancyGrid, 5 cm cells) once, latched;
 * ``camera/color/image_raw`` (rgb8), ``camera/aligned_depth_to_color/image_raw``
   (16UC1 mm), ``camera/color/camera_info``, ``camera/depth/color/points``
-  (PointCloud2 x y z rgb with padding, as the RealSense driver lays it out),
-  frame ``camera_color_optical_frame``, at ``--camera-hz``.
+  (PointCloud2 x y z rgb with padding, as the RealSense driver lays it out;
+  ``--no-cloud`` leaves it out), frame ``camera_color_optical_frame``, at
+  ``--camera-hz``, ``--width`` x ``--height`` pixels (``--room-step``: the
+  room's rays on every n-th pixel only, :func:`sarw_edge.sim.camera.render`).
+
+The people in its room come from the simulation: ``--people-topic``
+(``sim/people``, geometry_msgs/PoseArray of the humans' true heads in
+``map``, as the ``sim-world-ros2`` node publishes them; a message older than
+one second is forgotten). The camera draws each as the photograph of a
+person (:mod:`sarw_edge.sim.photo`), so a real detector finds them.
 
 Taken: ``goal_pose`` (PoseStamped: a stand-in for Nav2, A* on its own map
 then a path-following base) and ``cmd_vel`` (Twist, the base stops when
@@ -37,7 +45,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
+from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -45,7 +53,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from sarw_edge.errors import SarwError
-from sarw_edge.geometry import camera_mount, matrix_from_yaw, pose_from_matrix
+from sarw_edge.geometry import camera_mount, matrix_from_pose, matrix_from_yaw, pose_from_matrix
 from sarw_edge.planning import OccupancyGrid as Grid
 from sarw_edge.planning.astar import AStarPlanner
 from sarw_edge.sim.base import BaseLimits, DiffDriveBase
@@ -56,6 +64,8 @@ from sarw_edge.workspace.world import World
 
 CAMERA_FRAME = "camera_color_optical_frame"
 CMD_TIMEOUT_S = 0.5
+#: the people of a PoseArray this old (s) are no longer there
+PEOPLE_STALE_S = 1.0
 
 
 def _header(stamp: float, frame_id: str) -> Header:
@@ -110,6 +120,10 @@ class TurtleBot:
         self.pub_cloud = n.create_publisher(PointCloud2, "camera/depth/color/points", sensor)
         n.create_subscription(PoseStamped, "goal_pose", self.on_goal, reliable)
         n.create_subscription(Twist, "cmd_vel", self.on_twist, reliable)
+        #: (received, the true heads T_map_head) of the latest ``--people-topic`` message
+        self.people: tuple[float, list[np.ndarray]] = (-math.inf, [])
+        if args.people_topic:
+            n.create_subscription(PoseArray, args.people_topic, self.on_people, sensor)
         self.goals = 0
         self.twists = 0
 
@@ -174,9 +188,28 @@ class TurtleBot:
         loc.pose.covariance = cov.tolist()
         self.pub_loc.publish(loc)
 
+    def on_people(self, msg: PoseArray) -> None:
+        heads = []
+        for p in msg.poses:
+            q = (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+            t = (p.position.x, p.position.y, p.position.z)
+            if not (all(map(math.isfinite, q + t)) and abs(sum(c * c for c in q) - 1.0) < 1e-3):
+                continue  # not a pose: dropped
+            heads.append(matrix_from_pose(t, q))
+        self.people = (time.time(), heads)
+
     def publish_camera(self, now: float) -> None:
         cam = self.camera
-        fr = render(self.caster, cam, self.T_map_base() @ self.T_base_cam, self.world.scenario.room.height)
+        seen, heads = self.people
+        people = {f"p{i}": T for i, T in enumerate(heads)} if now - seen <= PEOPLE_STALE_S else None
+        fr = render(
+            self.caster,
+            cam,
+            self.T_map_base() @ self.T_base_cam,
+            self.world.scenario.room.height,
+            people=people,
+            room_step=self.args.room_step,
+        )
         h = _header(now, CAMERA_FRAME)
         info = CameraInfo(header=h, width=cam.width, height=cam.height, distortion_model="plumb_bob")
         info.k = [cam.fx, 0.0, cam.cx, 0.0, cam.fx, cam.cy, 0.0, 0.0, 1.0]
@@ -192,6 +225,8 @@ class TurtleBot:
         self.pub_depth.publish(
             Image(header=h, height=hh, width=w, encoding="16UC1", step=2 * w, data=fr.depth_mm.astype("<u2").tobytes())
         )
+        if self.args.no_cloud:
+            return
         # the RealSense layout: x y z, a 4-byte gap, rgb packed in a float32, 32 bytes a point
         n = len(fr.points)
         rec = np.zeros(
@@ -275,11 +310,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--camera-hz", type=float, default=2.0)
     ap.add_argument("--width", type=int, default=64)
     ap.add_argument("--height", type=int, default=40)
+    ap.add_argument("--room-step", type=int, default=1, help="cast the room's rays on every n-th pixel")
+    ap.add_argument("--no-cloud", action="store_true", help="publish no point cloud")
+    ap.add_argument("--people-topic", default="sim/people", help="the people in the room (PoseArray; '': none)")
     ap.add_argument("--mount", type=float, nargs=6, default=[0.10, 0.0, 0.50, 0.0, -0.2, 0.0], metavar="X")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.rate <= 0:
         print("error: --rate: expected > 0", file=sys.stderr)
+        return 2
+    if args.room_step < 1 or args.width % args.room_step or args.height % args.room_step:
+        print("error: --room-step: expected a divisor of --width and --height", file=sys.stderr)
         return 2
     try:
         bot = TurtleBot(args)
