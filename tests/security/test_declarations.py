@@ -27,7 +27,7 @@ from sarw_edge.kinds import kinds, node_class
 from sarw_edge.node.lockstep import Lockstep
 from sarw_edge.node.uses import COMMON, Action, entry_keys, parse_entry
 from sarw_edge.workspace.files import load_scenario
-from tests.support.procs import REPO
+from sarw_testkit.procs import REPO
 
 WS = "decl"
 SCENARIO = "compact-1h1r"
@@ -307,9 +307,34 @@ def test_the_ros2_bridge_subscribes_what_it_declares() -> None:
         node.close()
 
 
+def test_the_sim_world_for_ros2_subscribes_what_it_declares() -> None:
+    """Like the bridge, a process only: its subscriptions are its declaration's."""
+    from sarw_edge.bus.memory import MemoryNetwork
+    from sarw_edge.kinds.sim_world_ros2 import SimWorldRos2
+    from sarw_edge.node.base import NodeContext
+    from sarw_edge.node.clock import WallClock
+    from sarw_edge.params import parse_params
+
+    net = MemoryNetwork()
+    ls = Lockstep(workspace=WS)
+    ls.network = net
+    got = record(ls)
+    bus = net.endpoint(WS, "world")
+    params = parse_params(SimWorldRos2.Params, {"domain_id": 77})
+    node = SimWorldRos2(NodeContext(WS, "laptop", "world", "sim-world-ros2", bus, WallClock()), params)
+    node.open()
+    try:
+        d = declared(node)
+        used = got["world"]
+        assert [x for x in used if not covered(d[x[0]], x[1])] == []
+        assert {k for a, k in used if a is Action.SUBSCRIBE} == set(d[Action.SUBSCRIBE])
+    finally:
+        node.close()
+
+
 def test_every_kind_takes_part() -> None:
     """A new kind must be added to the run above (and declare its keys)."""
     names = {"claimer", "echo", "gateway", "augment-cloud", "augment-image", "alignment", "robot-agent"}
-    names |= {"camera", "human-detector", "record", "view", "ros2-bridge"}
+    names |= {"camera", "human-detector", "record", "view", "ros2-bridge", "sim-world-ros2"}
     names |= {s.kind for s in game_nodes(load_scenario(SCENARIO), SCENARIO, aligned_headsets=False)}
     assert set(kinds()) <= names
