@@ -47,8 +47,10 @@ base never drives closer to another body than its clearance (the radii plus
 can still stop short of a body ahead (a bumper and a costmap in one); the
 humans' bodies are their true positions (``sim/human/*/truth``), the other
 robots' their true ones (``sim/robot/*/truth``, RobotPose at ``pose_hz``,
-which every simulated robot publishes). ``motion_log`` records ``(t, x, y, yaw, v, w)`` of
-the true base at every step.
+which every simulated robot publishes). Under the lockstep driver,
+``motion_log`` records ``(t, x, y, yaw, v, w)`` of the true base at every
+step (the study reads it after the game); a node in its own process keeps no
+log, which would grow for as long as it runs.
 
 Every rate comes from the device file. With ``motion: bus`` the base is
 someone else's (a ROS 2 robot through the ``ros2-bridge``): the node takes
@@ -336,7 +338,8 @@ class SimRobot(Node[SimRobotParams]):
         self._localise(dt)
         self._last = now
         b = self.base
-        self.motion_log.append((now, b.x, b.y, b.yaw, b.v, b.w))
+        if self.ctx.simulated:
+            self.motion_log.append((now, b.x, b.y, b.yaw, b.v, b.w))
         T = self.T_map_base()
         rid = p.robot_id
         if self._every("pose", p.pose_hz, now):
