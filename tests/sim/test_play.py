@@ -27,7 +27,7 @@ from sarw_edge.node.lockstep import Lockstep
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import AgentKind, Frame, GameEvent, HeadPose, HologramStates, Pose, VptObjects
 from sarw_edge.workspace.files import load_game
-from tests.support.procs import REPO, free_port
+from sarw_testkit.procs import REPO, free_port
 
 SCENARIO = "compact-1h1r"
 MOUNT = [0.10, 0.0, 0.50, 0.0, -0.2, 0.0]
@@ -223,7 +223,7 @@ def test_a_player_known_only_by_their_head_pose_is_seen_aligned_and_helped() -> 
         assert np.linalg.norm(est.T_map_holo[:3, 3]) < 0.1 and abs(yaw_of_transform(est.T_map_holo)) < 0.1
         # ... the VPT worker and the robot agent took p1's view
         assert "p1" in vpt_of and "p1" in agent.views
-        assert agent.decisions and player.delivered
+        assert agent.brain.decisions and player.delivered
         by = {e.hologram_id: e.agent_id for e in tap.of("collected")}
         assert set(by.values()) == {"p1", "r1"} and len(by) == 4
         (end,) = tap.of("end")

@@ -118,7 +118,7 @@ def test_on_a_crafted_scene_the_robot_takes_occluded_first_then_highest_cost() -
         ls.add(FakeVpt, "vpt")
         agent, rec = _robot_only(ls, "compact-1h1r")
         ls.run_until(t_end=400.0, until=lambda: agent.counters.get("delivered", 0) >= 4)
-        carried = [h for _, kind, h in agent.decisions if kind == "carry"]
+        carried = [h for _, kind, h in agent.brain.decisions if kind == "carry"]
         assert carried == ["cabbage", "tomato", "apple", "bottle"]
         assert rec.foreign_moves == 0
     finally:
@@ -145,7 +145,7 @@ def test_a_robot_never_moves_a_hologram_it_does_not_own() -> None:
         robot_moves = [m for m in moves if m.agent_id == "r1"]
         assert robot_moves and all(m.hologram_id != "cabbage" for m in robot_moves)
         world = World.build(load_scenario("compact-1h1r"))
-        assert not any(h == "cabbage" for _, k, h in agent.decisions if k == "carry")
+        assert not any(h == "cabbage" for _, k, h in agent.brain.decisions if k == "carry")
         assert world.models  # the scene was the one the agent planned in
     finally:
         ls.close()

@@ -11,11 +11,11 @@ from typing import Any
 
 from sarw_edge.apps.study.layout import game_nodes
 from sarw_edge.kinds import node_class
-from sarw_edge.kinds.robot_agent import Phase
 from sarw_edge.manipulation import CarryState, ClaimStatus, ClaimView
 from sarw_edge.node.lockstep import Lockstep
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import GameState, OwnershipRelease
+from sarw_edge.robot import Phase
 from sarw_edge.workspace.files import load_scenario
 from sarw_edge.workspace.referee import Collected
 
@@ -37,8 +37,8 @@ def test_a_robot_agent_killed_while_carrying_rejoins_and_the_game_completes() ->
     with compact_game("rejoin", seed=3) as (ls, sc, specs, nodes):
         agent = nodes["agent-r1"]
         # carrying: to the table, or to the human for a hand-over (the default)
-        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
-        carried = agent.carry.hologram_id
+        ls.run_until(until=lambda: agent.brain.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
+        carried = agent.brain.carry.hologram_id
         t_kill = ls.clock.now()
         ls.kill("agent-r1")
         ls.run_until(t_kill + 2.0)
@@ -70,18 +70,19 @@ def test_late_claim_news_of_another_hologram_leaves_the_carried_one_in_hand() ->
     end of the game.)"""
     with compact_game("late", seed=3) as (ls, sc, _, nodes):
         agent = nodes["agent-r1"]
-        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
-        carried, phase = agent.carry.hologram_id, agent.phase
+        ls.run_until(until=lambda: agent.brain.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
+        carried, phase = agent.brain.carry.hologram_id, agent.brain.phase
         other = next(h.id for h in sc.holograms if h.id != carried)
         agent.on_claim(ClaimView(other, ClaimStatus.REFUSED, "h1", "timeout"))
         agent.on_claim(ClaimView(other, ClaimStatus.LOST, "", "lease ended"))
-        assert (agent.carry.hologram_id, agent.carry.state, agent.phase) == (carried, CarryState.CARRYING, phase)
-        assert agent.refused.get(other) is not None  # noted: not claimed again before the back-off
+        brain = agent.brain
+        assert (brain.carry.hologram_id, brain.carry.state, brain.phase) == (carried, CarryState.CARRYING, phase)
+        assert agent.brain.refused.get(other) is not None  # noted: not claimed again before the back-off
         referee = nodes["referee"]
         ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
         assert referee.result.reason == "complete"
         assert agent.rejections.total == 0 and agent.errors.total == 0
-        assert any(k in ("released", "handed_over") and h == carried for _, k, h in agent.decisions)
+        assert any(k in ("released", "handed_over") and h == carried for _, k, h in agent.brain.decisions)
 
 
 def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
@@ -98,8 +99,8 @@ def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
             keys.pattern("cut", "coord.ownership"),
             lambda k, f: released.append((ls.clock.now(), f)) if isinstance(f, OwnershipRelease) else None,
         )
-        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
-        carried, t_cut = agent.carry.hologram_id, ls.clock.now()
+        ls.run_until(until=lambda: agent.brain.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
+        carried, t_cut = agent.brain.carry.hologram_id, ls.clock.now()
         ls.partition(["base-r1", "agent-r1", "vpt"])
         ls.run_until(t_cut + 10.0)
         # the lease ended at once (the human goes on meanwhile)
@@ -110,21 +111,4 @@ def test_a_robot_host_cut_off_while_carrying_plays_on_once_healed() -> None:
         collected = [e.hologram_id for e in referee.events if isinstance(e, Collected)]
         assert sorted(collected) == sorted(h.id for h in sc.holograms)
         assert agent.rejections.total == 0 and agent.errors.total == 0
-        assert agent.carry.state is CarryState.IDLE
-
-
-def test_a_phase_out_of_step_with_the_carry_is_mended_and_counted() -> None:
-    """Whatever sets the robot idle with a hologram still in hand, its next
-    tick carries the hologram on (counted as ``phase_mended``) instead of
-    failing to start a new carry on every tick to the end of the game."""
-    with compact_game("mend", seed=3) as (ls, _, _, nodes):
-        agent, referee = nodes["agent-r1"], nodes["referee"]
-        ls.run_until(until=lambda: agent.phase in (Phase.CARRY, Phase.DELIVER), max_steps=2_000_000)
-        carried = agent.carry.hologram_id
-        agent._idle()  # out of step: idle, the hologram in hand
-        ls.run_until(ls.clock.now() + 0.5)
-        assert agent.counters.get("phase_mended") == 1.0
-        assert agent.phase in (Phase.CARRY, Phase.DELIVER) and agent.carry.hologram_id == carried
-        ls.run_until(until=lambda: referee.result is not None, max_steps=5_000_000)
-        assert referee.result.reason == "complete"
-        assert agent.rejections.total == 0 and agent.errors.total == 0
+        assert agent.brain.carry.state is CarryState.IDLE

@@ -65,7 +65,7 @@ def test_a_map_server_map_is_the_grid_the_scenario_gives(lab: Path) -> None:
         b = ls.add(RobotAgent, "b", {"map": str(lab / "maps/compact-1h1r.yaml"), "game": SCENARIO})
         assert a.grid is not None and b.grid is not None
         assert a.grid.origin == b.grid.origin and np.array_equal(a.grid.occupied, b.grid.occupied)
-        assert a.drop == b.drop and a.n_slots == b.n_slots == 4
+        assert a.brain.drop == b.brain.drop and a.brain.n_slots == b.brain.n_slots == 4
     finally:
         ls.close()
 

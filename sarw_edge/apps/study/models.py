@@ -15,7 +15,7 @@ might have done:
 * **bodies**: whether humans and robots keep clear of each other's bodies.
 
 ``paper`` is the default: the paper's behaviour with the measured traits.
-``ideal`` is the study as it was before (the golden results of
+``ideal`` is an idealised robot (the golden results of
 ``tests/sim/golden`` come from it). The others each change one assumption of
 ``paper``, so the report can say what each one is worth.
 """
@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from sarw_edge.errors import ConfigError
-from sarw_edge.kinds._robot_agent_params import Delivery
 from sarw_edge.planning.priority import TaskPriority
+from sarw_edge.robot import Delivery
 from sarw_edge.sim.traits import IDEAL_ROBOT, RobotTraits, sample_robot_traits
 
 
@@ -62,7 +62,7 @@ MODELS: dict[str, RobotModel] = {
             Delivery.TABLE,
             TaskPriority.OCCLUDED_THEN_COST,
             False,
-            "the study before: the base's limits, a perfect pose, no delays, the robot puts holograms on the "
+            "an idealised robot: the base's limits, a perfect pose, no delays, the robot puts holograms on the "
             "table itself, every hologram a candidate, bodies pass through each other",
         ),
         RobotModel(
@@ -117,8 +117,8 @@ def draw_traits(model: RobotModel, seed: int, robot_index: int, max_linear: floa
 
 def node_params(model: RobotModel, traits: RobotTraits) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """``(agent, base, human)`` parameters of ``model`` for a robot of ``traits``.
-    The ideal model gives only what differs from the nodes' defaults of the
-    study before (so its games are the same games)."""
+    The ideal model gives only what differs from the nodes' defaults (so its
+    games are those of ``tests/sim/golden``)."""
     handover = model.delivery is Delivery.HANDOVER
     agent: dict[str, Any] = {
         "rule": model.rule.value,

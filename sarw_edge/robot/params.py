@@ -1,5 +1,5 @@
-"""The robot agent's parameters and states (:mod:`sarw_edge.kinds.robot_agent`
-has the behaviour they steer)."""
+"""The robot agent's parameters (:class:`sarw_edge.robot.brain.RobotBrain` has
+the decisions they steer; ``robot-agent`` the node that runs it)."""
 
 from __future__ import annotations
 
@@ -14,26 +14,15 @@ from sarw_edge.workspace.files import is_scenario_source, load_game, load_map
 from sarw_edge.workspace.game import Game
 
 
-class Phase(StrEnum):
-    IDLE = "idle"
-    GOTO = "goto"
-    #: stopped by a hologram: turning to it, waiting the pick's dwell
-    SETTLE = "settle"
-    CLAIMING = "claiming"
-    CARRY = "carry"
-    #: carrying to a human for a hand-over
-    DELIVER = "deliver"
-    #: offered to the human, waiting for them to take it
-    OFFERING = "offering"
-    RELEASING = "releasing"
-
-
 class Delivery(StrEnum):
+    """Where a carried hologram goes: to the nearest human, or onto the table."""
+
     HANDOVER = "handover"
     TABLE = "table"
 
 
-def _check_map(value: str, p: RobotAgentParams) -> None:
+def check_map(value: str, p: RobotAgentParams) -> None:
+    """A map that loads; none only when the map comes from elsewhere (``map_source``)."""
     if value:
         load_map(value, p.mesh_up)
     elif p.map_source == "map":
@@ -60,8 +49,8 @@ class RobotAgentParams:
     the map that block the base (floor excluded, up to the robot's top)."""
 
     robot_id: str = "r1"
-    #: a map_server YAML, a mesh file or a scenario (see the module docstring)
-    map: str = file_param("paper-1h1r", _check_map, names=True)
+    #: a map_server YAML, a mesh file or a scenario (see :mod:`sarw_edge.kinds.robot_agent`)
+    map: str = file_param("paper-1h1r", check_map, names=True)
     #: a game file or a scenario; empty: the map's
     game: str = file_param("", _check_game, names=True)
     #: which axis of a mesh map is up: auto (y for glTF, z otherwise), y or z
@@ -87,7 +76,7 @@ class RobotAgentParams:
     #: act only once the game started (a ``game/events`` ``start``, or the
     #: referee's ``game/state`` for a robot that starts mid-game), else at once
     wait_for_start: bool = False
-    #: "map", "spatial-mesh" or "topic" (see the module docstring)
+    #: "map", "spatial-mesh" or "topic" (see :mod:`sarw_edge.kinds.robot_agent`)
     map_source: str = "map"
     delivery: Delivery = Delivery.HANDOVER
     #: the personal-distance zone (Hall 1966: 0.46-1.2 m): close enough for the
