@@ -11,7 +11,7 @@ nodes:
   - id: vpt
     kind: vpt-worker            # replicas default to the number of cores: vpt-0, vpt-1, ...
   - id: camera                  # the robot's colour camera through OpenCV (a video file or a
-    kind: camera                  #   folder of images, with depth, works the same: see the README)
+    kind: camera                  #   folder of images, with depth, works the same: docs/people.md)
     params:
       robot_id: robot1
       source: "device:0"

@@ -9,7 +9,7 @@ import warnings
 
 import pytest
 
-from tests.support.fuzz import TARGETS, run
+from sarw_testkit.fuzz import TARGETS, run
 
 #: inputs every target gets; inputs per target at most, within a wall-clock cap for the slow parsers
 MIN_INPUTS = 64
@@ -31,7 +31,7 @@ def test_no_input_raises_outside_the_project_errors(name: str) -> None:
 
 
 def test_the_tool_reports_a_finding_with_its_replay() -> None:
-    from tests.support import fuzz
+    from sarw_testkit import fuzz
 
     @fuzz.target("broken", corpus=lambda: [b"\x00"])
     def broken(data: bytes) -> None:

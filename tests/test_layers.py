@@ -8,8 +8,8 @@
        kinds        one module per node kind
        adapters     node kit, bus, store, gateway, sim, ros2, recording, viewer
        core         protocol, geometry, holograms, perception, vpt, manipulation,
-                    coordinator, planning, workspace, people, sceneview (and data:
-                    shipped files)
+                    coordinator, planning, workspace, people, sceneview, robot (and
+                    data: shipped files)
        foundation   errors, params
 
    So nothing below ``apps`` imports ``apps``, nothing below ``runtime``
@@ -17,15 +17,18 @@
 2. The core imports no transport, no event loop, no database, no threads, no
    subprocess, reads no clock and does no file I/O (the workspace's and the
    shipped data's file readers excepted).
-3. The gateway's protocol core (hub, session, ops, holds, rosmsg) reaches no
-   asyncio, zenoh or websockets through anything it imports.
+3. The gateway's protocol core (hub, session, ops, holds, rosmsg) and its
+   routing (routing, effects, world, fanout, workspace_services) reach no
+   asyncio, zenoh, websockets, socket or threading through anything they import.
 4. A node kind for real devices never reaches :mod:`sarw_edge.sim`; only
    kinds named ``sim_*`` may.
 5. Only ``bus/zenoh_bus.py`` imports zenoh.
 6. Every node kind ``foo-bar`` is ``kinds/foo_bar.py``, whose ``NODE.KIND`` is
    ``"foo-bar"`` and whose docstring starts with ````foo-bar````.
+7. A helper module ``kinds/_foo_bar_*.py`` belongs to the kind ``foo-bar``:
+   only ``kinds/foo_bar.py`` and its other helpers import it.
 
-Imports are read with :mod:`ast` (``tests/support/imports.py``), wherever
+Imports are read with :mod:`ast` (``sarw_testkit/imports.py``), wherever
 they are written, transitively where a rule says "reaches".
 """
 
@@ -38,7 +41,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.support.imports import Graph, build
+from sarw_testkit.imports import Graph, build
 
 ROOT = Path(__file__).resolve().parents[1] / "sarw_edge"
 
@@ -62,6 +65,7 @@ LAYERS: list[tuple[str, set[str]]] = [
             "workspace",
             "sceneview",
             "people",
+            "robot",
             "data",
         },
     ),
@@ -75,7 +79,18 @@ FORBIDDEN_CALLS = {("time", "time"), ("time", "monotonic"), ("time", "perf_count
 #: loads; it converts), the workspace's file readers, the shipped data (the
 #: hologram models, the BlazePose models for their runtime)
 FILE_IO_ALLOWED = {"protocol/zenoh_cli.py", "workspace/files.py", "data/models/__init__.py", "people/blazepose.py"}
-GATEWAY_CORE = ["hub", "session", "ops", "holds", "rosmsg"]
+GATEWAY_CORE = [
+    "hub",
+    "session",
+    "ops",
+    "holds",
+    "rosmsg",
+    "routing",
+    "effects",
+    "world",
+    "fanout",
+    "workspace_services",
+]
 GATEWAY_FORBIDDEN = {"asyncio", "zenoh", "websockets", "socket", "threading"}
 
 
@@ -208,6 +223,48 @@ def test_the_node_kit_states_the_naming_rule() -> None:
 
     for doc in (sarw_edge.kinds.__doc__, sarw_edge.node.base.__doc__):
         assert doc and "kinds/foo_bar.py" in doc and "NODE" in doc
+
+
+def _kind_helper_violations(g: Graph) -> list[str]:
+    """Imports of a ``kinds/_*`` helper by a module that is neither its kind
+    (``kinds/foo.py`` for ``kinds/_foo_*.py``) nor another helper of that kind."""
+    kinds_pkg = f"{g.package}.kinds"
+    kind_names = {m.rpartition(".")[2] for m in g.internal if m.rpartition(".")[0] == kinds_pkg}
+    kind_names = {k for k in kind_names if not k.startswith("_")}
+    out = []
+    for mod, deps in sorted(g.internal.items()):
+        mine = mod.split(".")[2] if mod.startswith(kinds_pkg + ".") else None
+        for d in sorted(deps):
+            if not d.startswith(kinds_pkg + "._"):
+                continue
+            helper = d.split(".")[2]
+            owners = {k for k in kind_names if helper.startswith(f"_{k}_")}
+            if mine is not None and any(mine == k or mine.startswith(f"_{k}_") for k in owners):
+                continue
+            whose = f"the helper of {', '.join(sorted(owners))}" if owners else "a helper of no kind"
+            out.append(f"{mod} imports {d} ({whose})")
+    return out
+
+
+def test_a_kinds_helpers_are_imported_by_that_kind_only(tmp_path: Path) -> None:
+    planted = _plant(
+        tmp_path,
+        {
+            "kinds/robot_agent.py": "from sarw_edge.kinds._robot_agent_params import P\n",
+            "kinds/_robot_agent_params.py": "from sarw_edge.kinds._robot_agent_plan import Q\n",
+            "kinds/_robot_agent_plan.py": "Q = 1\n",
+            "kinds/sim_robot.py": "from sarw_edge.kinds import _robot_agent_params\n",
+            "kinds/sim_human.py": "from ._game import GameWatch\n",
+            "kinds/_game.py": "GameWatch = 1\n",
+            "apps/study/models.py": "from sarw_edge.kinds._robot_agent_params import P\n",
+        },
+    )
+    assert _kind_helper_violations(planted) == [
+        "sarw_edge.apps.study.models imports sarw_edge.kinds._robot_agent_params (the helper of robot_agent)",
+        "sarw_edge.kinds.sim_human imports sarw_edge.kinds._game (a helper of no kind)",
+        "sarw_edge.kinds.sim_robot imports sarw_edge.kinds._robot_agent_params (the helper of robot_agent)",
+    ]
+    assert _kind_helper_violations(graph()) == []
 
 
 # --------------------------------------------------------------------------- the contract can fail

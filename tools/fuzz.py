@@ -6,7 +6,7 @@ error classes (``sarw_edge.errors.SarwError``) is a finding.
     .venv/bin/python tools/fuzz.py --seconds 600            # every target, 10 minutes each
     .venv/bin/python tools/fuzz.py --list
 
-Targets are registered by name in ``tests/support/fuzz.py`` (``@target``);
+Targets are registered by name in ``sarw_testkit/fuzz.py`` (``@target``);
 the suite runs each one briefly (``tests/test_fuzz.py``). Each job fuzzes with
 its own seed (``--seed`` + job number), so a finding is replayed by target,
 seed and input number: ``--replay TARGET SEED INDEX`` reruns that one input
@@ -23,11 +23,8 @@ import multiprocessing
 import sys
 import time
 from itertools import islice
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from tests.support.fuzz import TARGETS, Report, inputs, run
+from sarw_testkit.fuzz import TARGETS, Report, inputs, run
 
 
 def _job(args: tuple[str, int, int, float]) -> Report:

@@ -105,7 +105,7 @@ class Inbox:
     handler itself, at once, and everything queued meanwhile after it,
     instead of waking the node's thread: a sample costs no hand-off between
     threads, which was most of a frame's latency over raw Zenoh (measured
-    in ``tools/bench/codec.py``). A busy node's samples queue as before. What
+    in ``tools/bench/codec.py``). A busy node's samples queue for its thread. What
     escapes the guard there never reaches the transport's thread: it is
     handed to the node's thread, which raises it from :meth:`drain` before
     anything else runs, as if it had run the handler itself; until then no

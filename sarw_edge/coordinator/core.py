@@ -25,7 +25,7 @@ Rules (paper section III-D):
   seen gone is refused.
 * **Hand-over.** The holder may offer its hologram to one named agent
   (:class:`Offer`); the hologram stays the holder's, so a claim by anyone
-  else is refused as before. When the named agent accepts (:class:`Accept`)
+  else is refused, as without an offer. When the named agent accepts (:class:`Accept`)
   ownership passes to it in one step: one journaled row, one grant
   (``reason="transferred"``), never a moment in which the hologram is free.
   An accept by anyone but the named agent is refused (``not_offered``). A

@@ -21,15 +21,24 @@ Layers, from the wire inwards::
     holds.py     holograms a headset moves, claimed on the human's behalf
                  (one manipulation.ClaimClient per connection and human)
 
+the routing between the headsets and the workspace, sans I/O too:
+
+    routing.py   Router: the hub's events and the bus's frames in, effects out
+    effects.py   what the routing asks its node to do; keys and headers
+    world.py     who each connection is; each headset's world against map
+    fanout.py    the coordinator's states as each headset's messages (TF tables)
+    workspace_services.py  /sarw/claim, release, list, spawn_hologram, remove_hologram
+    offers.py    hand-overs offered to the headsets' humans (/<id>/offers)
+
 and, on the bus (the node's helpers):
 
     passthrough.py      unmapped topics between gateways (RosMessage)
     remote_services.py  services clients advertise, between gateways
-    workspace_services.py  /sarw/claim, release, list, spawn_hologram, remove_hologram
-    offers.py           hand-overs offered to the headsets' humans (/<id>/offers)
+    handover.py         the hub's events queued for the node's thread
 
 The node that wires them to the workspace is :mod:`sarw_edge.kinds.gateway`
-(``kind: gateway``); ``deploy/gateway.yaml`` is a device file with it. Between
+(``kind: gateway``): it hands the routing what comes and carries out the
+effects it returns; ``deploy/gateway.yaml`` is a device file with it. Between
 gateways, unmapped topics travel as RosMessage on ``sarw/<ws>/ros/<topic>`` and
 services clients advertise as queries on ``sarw/<ws>/ros_srv/<service>``
 (RosServiceCall -> RosServiceResponse, answered when the providing client

@@ -28,6 +28,8 @@ class TopicRule:
     types: tuple[str, ...] = ()
     #: the type of a publication that names none (a mapped topic's own)
     type: str = ""
+    #: never dropped on its way to the node's thread (a hologram's move or release)
+    urgent: bool = False
 
 
 PASS_THROUGH = TopicRule()
@@ -48,6 +50,8 @@ class ClientPublished:
     msg_json: str
     binding: TimeStyle = TimeStyle.ROS1
     known: bool = False
+    #: the topic's rule is ``urgent``
+    urgent: bool = False
 
 
 @dataclass(frozen=True)

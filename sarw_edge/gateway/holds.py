@@ -75,6 +75,16 @@ class SendRelease:
 
 
 @dataclass(frozen=True)
+class SendOffer:
+    """An offer or withdrawal sent again (nobody answered it yet); its replies
+    go to :meth:`Holds.on_offer_reply`."""
+
+    client: int
+    human_id: str
+    out: Outgoing
+
+
+@dataclass(frozen=True)
 class SendMove:
     hologram_id: str
     human_id: str
@@ -109,7 +119,7 @@ class Released:
     reason: str
 
 
-Effect = SendClaim | SendRelease | SendMove | Granted | Refused | Released
+Effect = SendClaim | SendRelease | SendOffer | SendMove | Granted | Refused | Released
 
 
 class Holds:
@@ -257,6 +267,14 @@ class Holds:
         ok = any(f.ok for f in answers)
         return [Released(e.call, hid, ok, "" if ok else answers[0].reason)]
 
+    def on_offer_reply(self, e: SendOffer, replies: list[tuple[str, Frame]], now: float) -> list[Effect]:
+        """The answer to an offer or withdrawal sent again: the claimant reads it
+        (nobody waits for it: the service call was answered at the first send)."""
+        cc = self.claimants.get((e.client, e.human_id))
+        if cc is not None:
+            cc.on_offer_reply(e.out.hologram_id, replies, now)
+        return []
+
     def on_ownership(self, key: str, frame: Frame, now: float) -> list[Effect]:
         """An event of ``coord/ownership/<id>``: a grant decided after a claim
         window, a lease ended, a hologram taken."""
@@ -301,9 +319,7 @@ class Holds:
         for (client, human), cc in list(self.claimants.items()):
             waiting = cc.pending()
             # the retries of claims and of releases not answered yet (an outage)
-            out += [
-                SendClaim(client, human, o) if o.kind == "claim" else SendRelease(client, human, o) for o in cc.due(now)
-            ]
+            out += [_resend(client, human, o) for o in cc.due(now)]
             for hid in waiting:
                 view = cc.view(hid)
                 if view.status is not ClaimStatus.PENDING:  # given up (timeout)
@@ -315,3 +331,12 @@ class Holds:
             if now >= t:
                 del self._refused_until[k]
         return out
+
+
+def _resend(client: int, human_id: str, out: Outgoing) -> SendClaim | SendRelease | SendOffer:
+    """The effect that sends ``out`` again, by its kind."""
+    if out.kind == "claim":
+        return SendClaim(client, human_id, out)
+    if out.kind == "offer":
+        return SendOffer(client, human_id, out)
+    return SendRelease(client, human_id, out)

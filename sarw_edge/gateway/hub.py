@@ -319,7 +319,9 @@ class Hub(ServiceCalls):
         if r.relay_local:
             self._deliver(d, now)
         if r.external:
-            self._events.append(ClientPublished(c.id, op.topic, typ, msg, msg_json, c.binding, fill is not None))
+            self._events.append(
+                ClientPublished(c.id, op.topic, typ, msg, msg_json, c.binding, fill is not None, r.urgent)
+            )
 
     @staticmethod
     def _wrong_type(topic: str, typ: str, r: TopicRule) -> ops.OpError:

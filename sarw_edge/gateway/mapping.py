@@ -257,7 +257,9 @@ class Mapping:
         r = b.route
         h, types = r.human_id, ROLE_TYPES[r.role] if r.role in _IN_ROLES else ()
         if r.role is Role.HOLOGRAMS:
-            return TopicRule(relay_local=False, external=True, human=h, types=types, type=r.type)
+            return TopicRule(relay_local=False, external=True, human=h, types=types, type=r.type, urgent=True)
+        if r.role is Role.RELEASE:
+            return TopicRule(relay_local=True, external=True, human=h, types=types, type=r.type, urgent=True)
         if r.role in (Role.EVENTS, Role.REFUSALS, Role.OFFERS):
             return TopicRule(relay_local=True, external=False, human=h, types=(STRING,), type=STRING)
         return TopicRule(relay_local=True, external=True, human=h, types=types, type=r.type)

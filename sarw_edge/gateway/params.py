@@ -169,9 +169,6 @@ class GatewayParams:
     #: also publish ``human.head_map`` (the head in ``map`` with the newest
     #: Alignment); off when the alignment node does it
     publish_head_map: bool = False
-    #: a TFMessage hologram route sends the whole table with every change (the
-    #: old way); off: the changed transforms, and the table at each keepalive
-    tf_full_table: bool = False
     #: the headset app's folder, served at ``/`` and ``/app/`` ("": the one in
     #: the package, ``sarw_edge/data/headset_app/``)
     app_dir: str = file_param("", _check_app_dir)

@@ -26,13 +26,20 @@ from typing import Any
 
 from sarw_edge.bus.base import Deferred, Handle, Replies
 from sarw_edge.errors import KeyExprError
-from sarw_edge.gateway.events import RemoteServiceAnswered, RemoteServiceRequested
+from sarw_edge.gateway.events import (
+    RemoteServiceAnswered,
+    RemoteServiceRequested,
+    ServiceAdvertised,
+    ServiceUnadvertised,
+)
 from sarw_edge.gateway.hub import HubCall
 from sarw_edge.gateway.payload import dumps
 from sarw_edge.node.base import Node
 from sarw_edge.protocol.frames import Frame, RosServiceCall, RosServiceResponse
 
 Submit = Callable[[HubCall], None]
+#: the hub's events the relay takes
+Relayed = RemoteServiceRequested | RemoteServiceAnswered | ServiceAdvertised | ServiceUnadvertised
 
 
 class ServiceRelay:
@@ -64,6 +71,17 @@ class ServiceRelay:
         self.submit(lambda hub, now: hub.reply_service(call, False, why))
 
     # ------------------------------------------------------------------ offered here
+
+    def on_event(self, ev: Relayed, now: float) -> None:
+        match ev:
+            case RemoteServiceRequested():
+                self.call(ev, now)
+            case RemoteServiceAnswered():
+                self.answered(ev)
+            case ServiceAdvertised():
+                self.offer(ev.service)
+            case ServiceUnadvertised():
+                self.withdraw(ev.service)
 
     def offer(self, service: str) -> None:
         """A client here advertised ``service``."""

@@ -9,6 +9,7 @@
 * :class:`InlineRunner`: no sockets; the hub runs on the caller's thread.
   Used under the lockstep driver and in unit tests, which attach clients
   with :meth:`InlineRunner.connect`.
+* :func:`gateway_server`: the server of a gateway node's params.
 
 Robustness: each client's outbox is bounded in messages and bytes (see
 :class:`~sarw_edge.gateway.session.ClientSession`); the writer takes at most
@@ -56,6 +57,7 @@ import urllib.parse
 from collections.abc import Callable
 from dataclasses import dataclass
 from http import HTTPStatus
+from pathlib import Path
 from typing import Any
 
 from websockets.asyncio.server import Server, ServerConnection, serve
@@ -66,10 +68,22 @@ from websockets.http11 import Request, Response
 from sarw_edge.errors import ConfigError, GatewayError, ModelError
 from sarw_edge.gateway.glb import as_glb
 from sarw_edge.gateway.hub import Event, Hub, HubCall
+from sarw_edge.gateway.params import GatewayParams, check_files, headset_tokens
+from sarw_edge.gateway.room import room_view
 from sarw_edge.gateway.rosmsg import TimeStyle
 from sarw_edge.gateway.session import ClientSession
 from sarw_edge.gateway.throttle import AuthThrottle, install_redaction
-from sarw_edge.gateway.web import Answer, Auth, GlbCache, HttpRequest, NeedModel, Site, matching_token
+from sarw_edge.gateway.web import (
+    Answer,
+    Auth,
+    GlbCache,
+    HttpRequest,
+    NeedModel,
+    Site,
+    folder_reader,
+    matching_token,
+    package_reader,
+)
 from sarw_edge.protocol.frames import ModelBlob
 
 EventSink = Callable[[list[Event]], None]
@@ -609,3 +623,48 @@ class WebSocketServer:
             "models_cached": len(self.models),
             "models_cached_bytes": self.models.bytes,
         }
+
+
+def gateway_server(
+    p: GatewayParams,
+    workspace: str,
+    hub: Hub,
+    clock: Callable[[], float],
+    on_events: EventSink,
+    fetch_model: ModelFetcher,
+) -> WebSocketServer:
+    """The server of a gateway node's ``params`` (its files checked first):
+    the shared ``tokens`` and each headset's own, which speaks for its human
+    only, in that headset's time binding; the app, its ``config.json`` and
+    the room over HTTP."""
+    check_files(p)
+    own = headset_tokens(p)
+    times = {h.human_id: h.time for h in p.headsets}
+    cfg = ServerConfig(
+        host=p.host,
+        port=p.port,
+        ping_interval_s=p.ping_interval_s,
+        ping_timeout_s=p.ping_timeout_s,
+        max_message_bytes=p.max_message_bytes,
+        write_timeout_s=p.write_timeout_s,
+        tokens=(*p.tokens, *own),
+        token_humans=tuple((tok, frozenset([hid])) for tok, hid in own.items()),
+        # each token's time binding, tokens from tokens_file too
+        token_bindings=tuple((tok, times[hid]) for tok, hid in own.items()),
+        tls_cert=p.tls_cert,
+        tls_key=p.tls_key,
+        compression=p.compression,
+        model_timeout_s=p.model_timeout_s,
+        model_cache_bytes=p.model_cache_bytes,
+    )
+    site = Site(
+        workspace,
+        headsets=tuple(h.human_id for h in p.headsets),
+        tokens=cfg.tokens,
+        token_humans=cfg.token_humans,
+        reach_m=p.reach_m,
+        colours=dict(p.colours),
+        files=folder_reader(Path(p.app_dir)) if p.app_dir else package_reader(),
+        room=room_view(p),
+    )
+    return WebSocketServer(hub, cfg, clock, on_events, site, fetch_model)

@@ -38,69 +38,23 @@ from __future__ import annotations
 
 import base64
 import binascii
-import json
-from collections.abc import Callable
-from typing import Any, Protocol
+from collections.abc import Mapping
+from typing import Any
 
 from sarw_edge.data.models import game_model_bytes
 from sarw_edge.errors import GatewayError, KeyExprError, SarwError
+from sarw_edge.gateway import holds as hd
 from sarw_edge.gateway import rosmsg
+from sarw_edge.gateway.effects import Effect, Replies, Request, Stamps, ToHub
 from sarw_edge.gateway.events import ServiceRequested
-from sarw_edge.gateway.holds import Effect, Holds
-from sarw_edge.gateway.hub import HubCall
-from sarw_edge.gateway.mapping import HeadsetParams, Mapping, Role
-from sarw_edge.gateway.params import GatewayParams
-from sarw_edge.gateway.payload import dumps
 from sarw_edge.gateway.rostypes import FieldError, Types
+from sarw_edge.gateway.world import Alignments, Clients
 from sarw_edge.holograms.model import content_hash, load_model
 from sarw_edge.protocol import keys
-from sarw_edge.protocol.frames import (
-    Frame,
-    Header,
-    HologramRemove,
-    HologramSpawn,
-    HologramState,
-    HologramStates,
-    ModelBlob,
-    Pose,
-    Reply,
-)
+from sarw_edge.protocol.frames import HologramRemove, HologramSpawn, HologramState, HologramStates, ModelBlob, Reply
 
-
-class GatewayNode(Protocol):
-    """What these services use of the gateway node (``kinds/gateway.py``)."""
-
-    hub_types: Types
-    holds: Holds
-    states: dict[str, HologramState]
-    mapping: Mapping
-
-    @property
-    def runner(self) -> Runner: ...
-    @property
-    def node_id(self) -> str: ...
-    @property
-    def params(self) -> GatewayParams: ...
-    def key(self, stream: str, **ids: str) -> str: ...
-    def header(self, frame_id: str = "map", stamp: float | None = None, stream: str = "") -> Header: ...
-    def count(self, name: str, n: float = 1.0) -> None: ...
-    def request(
-        self,
-        keyexpr: str,
-        payload: Frame | None,
-        on_reply: Callable[[list[tuple[str, Frame]]], None],
-        timeout: float = 2.0,
-    ) -> None: ...
-    def human_of(self, client: int) -> str: ...
-    def headset_of(self, client: int) -> HeadsetParams | None: ...
-    def client_token(self, client: int) -> str: ...
-    def to_map(self, human_id: str, pose: Pose) -> Pose: ...
-    def run_holds(self, effects: list[Effect], now: float) -> None: ...
-
-
-class Runner(Protocol):
-    def submit(self, fn: HubCall) -> None: ...
-
+#: what a call leads to: the node's effects, and the holds' (the routing turns those into the node's)
+Step = Effect | hd.Effect
 
 #: service name (after the prefix) -> its sarw_msgs type
 SERVICES = {
@@ -116,13 +70,30 @@ MESH_FORMATS = ("glb", "obj", "ply", "stl")
 
 
 class WorkspaceServices:
-    """The ``/sarw/...`` services of one gateway node."""
+    """The ``/sarw/...`` services of one gateway, sans I/O: each call's
+    answers and requests come back as effects."""
 
-    def __init__(self, node: GatewayNode, prefix: str) -> None:
-        self.node = node
+    def __init__(
+        self,
+        prefix: str,
+        types: Types,
+        holds: hd.Holds,
+        states: Mapping[str, HologramState],
+        clients: Clients,
+        aligned: Alignments,
+        stamps: Stamps,
+        counters: dict[str, float],
+    ) -> None:
         pre = prefix.rstrip("/")
         self.types = {f"{pre}/{name}": typ for name, typ in SERVICES.items()}
         self.claim, self.release, self.accept = f"{pre}/claim", f"{pre}/release", f"{pre}/accept"
+        self.hub_types = types
+        self.holds = holds
+        self.states = states
+        self.clients = clients
+        self.aligned = aligned
+        self.stamps = stamps
+        self.counters = counters
         #: claim calls waiting for the hold's decision: (client, hologram) -> call ids
         self.claim_calls: dict[tuple[int, str], list[int]] = {}
 
@@ -130,57 +101,48 @@ class WorkspaceServices:
     def names(self) -> list[str]:
         return sorted(self.types)
 
-    def reply(self, call: int, ok: bool, values: Any) -> None:
+    @staticmethod
+    def reply(call: int, ok: bool, values: Any) -> ToHub:
         """Answer the hub's service call ``call`` (on the hub's thread)."""
-        self.node.runner.submit(lambda hub, now: hub.reply_service(call, ok, values))
+        return ToHub(lambda hub, now: hub.reply_service(call, ok, values))
 
-    def refuse(self, ev: ServiceRequested, reason: str, **more: Any) -> None:
+    def refuse(self, ev: ServiceRequested, reason: str, **more: Any) -> ToHub:
         """A refusal: ``result: false``, the response type's fields with why."""
         typ = self.types[ev.service]
-        fill = self.node.hub_types.response_filler(typ, rosmsg.TimeStyle.ROS1)
+        fill = self.hub_types.response_filler(typ, rosmsg.TimeStyle.ROS1)
         values: dict[str, Any] = {"reason": reason, **more}
-        self.reply(ev.call_id, False, fill(values) if fill is not None else values)
+        return self.reply(ev.call_id, False, fill(values) if fill is not None else values)
 
-    def answer_claims(self, client: int, hologram_id: str, ok: bool, owner: str, reason: str) -> None:
-        for call in self.claim_calls.pop((client, hologram_id), []):
-            self.reply(call, ok, {"granted": ok, "owner": owner, "reason": reason})
-
-    def tell_refused(self, human_id: str, hologram_id: str, owner: str, reason: str) -> None:
-        """A refused move or claim, told to that human's ``/<human_id>/refusals``
-        (a ``std_msgs/String`` of JSON: what ROS# apps read most easily)."""
-        routes = self.node.mapping.of_role(Role.REFUSALS, human_id)
-        if not routes:
-            return
-        msg = {"data": json.dumps({"hologram_id": hologram_id, "owner": owner, "reason": reason})}
-        msg_json = dumps(msg)
-        topics = [r.template for r in routes]
-        self.node.count("refusals_told")
-        self.node.runner.submit(lambda hub, now: [hub.publish(t, msg_json, now, msg, rosmsg.STRING) for t in topics])
+    def answer_claims(self, client: int, hologram_id: str, ok: bool, owner: str, reason: str) -> list[Effect]:
+        calls = self.claim_calls.pop((client, hologram_id), [])
+        return [self.reply(call, ok, {"granted": ok, "owner": owner, "reason": reason}) for call in calls]
 
     # ------------------------------------------------------------------ calls
 
-    def handle(self, ev: ServiceRequested, now: float) -> None:
-        fill = self.node.hub_types.request_filler(self.types[ev.service], rosmsg.TimeStyle.ROS1)
+    def handle(self, ev: ServiceRequested, now: float, out: list[Step]) -> None:
+        """Effects of the call to ``out``; a refused call is answered, then
+        its error raised (the routing counts it)."""
+        fill = self.hub_types.request_filler(self.types[ev.service], rosmsg.TimeStyle.ROS1)
         try:
             args = fill(ev.args if isinstance(ev.args, dict) else {"": ev.args}) if fill is not None else {}
         except FieldError as err:
-            self.refuse(ev, str(err))
+            out.append(self.refuse(ev, str(err)))
             raise
         name = ev.service.rsplit("/", 1)[1]
         try:
             match name:
                 case "list_holograms":
-                    self.node.request(self.node.key("coord.snapshot"), None, lambda r: self._list(ev, r))
+                    out.append(Request(self.stamps.key("coord.snapshot"), None, lambda r, now: self._list(ev, r)))
                 case "claim" | "release" | "accept":
-                    self._hold_call(ev, args, now)
+                    self._hold_call(ev, args, now, out)
                 case "offer":
-                    self._offer(ev, args, now)
+                    self._offer(ev, args, now, out)
                 case "spawn_hologram":
-                    self._spawn(ev, args)
+                    out.append(self._spawn(ev, args, now))
                 case "remove_hologram":
-                    self._remove(ev, args)
+                    out.append(self._remove(ev, args, now))
         except SarwError as err:
-            self.refuse(ev, str(err))
+            out.append(self.refuse(ev, str(err)))
             raise
 
     def _actor(self, ev: ServiceRequested) -> str:
@@ -189,22 +151,22 @@ class WorkspaceServices:
         ``<node_id>.c<client>``. The key names it (``coord/remove/<id>/<actor>``),
         and the access rules allow this gateway's humans and ``<node_id>.c$*``
         only, so a removal of a hologram someone else holds is refused."""
-        return self.node.human_of(ev.client) or f"{self.node.node_id}.c{ev.client}"
+        return self.clients.human_of(ev.client, ev.humans) or f"{self.clients.node_id}.c{ev.client}"
 
     def _agent(self, ev: ServiceRequested, given: str, hologram_id: str) -> str:
         """Who a claim, release, accept or offer acts for: ``agent_id``, else
         the human the connection holds the hologram for or publishes as, else
         its only human. It must be one of the gateway's headsets' humans that the
         connection's token speaks for (the access rules allow no other)."""
-        speaks = sorted(h.human_id for h in self.node.params.headsets if ev.humans is None or h.human_id in ev.humans)
+        speaks = sorted(h.human_id for h in self.clients.headsets if ev.humans is None or h.human_id in ev.humans)
         agent = given
         if not agent:
-            held = self.node.holds.holds.get((ev.client, hologram_id))
-            agent = held.human_id if held else self.node.human_of(ev.client)
+            held = self.holds.holds.get((ev.client, hologram_id))
+            agent = held.human_id if held else self.clients.human_of(ev.client, ev.humans)
             if not agent and len(speaks) == 1:
                 agent = speaks[0]
         if agent not in speaks:
-            self.node.count("services_refused")
+            self.counters["services_refused"] = self.counters.get("services_refused", 0.0) + 1
             raise GatewayError(
                 f"{ev.service}: args.agent_id: expected a human this connection speaks for "
                 f"({', '.join(speaks) or 'none'}), got {agent!r}",
@@ -219,21 +181,21 @@ class WorkspaceServices:
             raise KeyExprError(f"field {field!r}: expected a hologram id, got ''", field=field)
         return keys.check_id(value, field)
 
-    def _hold_call(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+    def _hold_call(self, ev: ServiceRequested, args: dict[str, Any], now: float, out: list[Step]) -> None:
         """A claim, an accept (both answered when the hold is decided) or a release."""
         holo = self._hologram_id(args["hologram_id"], "hologram_id")
         agent = self._agent(ev, args["agent_id"], holo)
-        token = self.node.client_token(ev.client)
+        token = self.clients.token(ev.client, out.append)
         if ev.service == self.claim:
             self.claim_calls.setdefault((ev.client, holo), []).append(ev.call_id)
-            self.node.run_holds(self.node.holds.claim(ev.client, agent, holo, token, now), now)
+            out += self.holds.claim(ev.client, agent, holo, token, now)
         elif ev.service == self.accept:  # answered like a claim
             self.claim_calls.setdefault((ev.client, holo), []).append(ev.call_id)
-            self.node.run_holds(self.node.holds.accept(ev.client, agent, holo, token, now), now)
+            out += self.holds.accept(ev.client, agent, holo, token, now)
         else:
-            self.node.run_holds(self.node.holds.release_for(ev.client, agent, holo, token, ev.call_id, now), now)
+            out += self.holds.release_for(ev.client, agent, holo, token, ev.call_id, now)
 
-    def _offer(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> None:
+    def _offer(self, ev: ServiceRequested, args: dict[str, Any], now: float, out: list[Step]) -> None:
         """Offer a held hologram to ``to_agent`` (empty: withdraw the offer),
         answered with the coordinator's Reply."""
         holo = self._hologram_id(args["hologram_id"], "hologram_id")
@@ -241,20 +203,27 @@ class WorkspaceServices:
         to_agent = args["to_agent"]
         if to_agent:
             keys.check_id(to_agent, "to_agent")
-        cc = self.node.holds.claimant(ev.client, agent, self.node.client_token(ev.client))
-        out = cc.offer(holo, to_agent, now) if to_agent else cc.withdraw(holo, now)
-        self.node.request(out.key, out.frame, lambda replies: self._acked(ev, replies))
+        cc = self.holds.claimant(ev.client, agent, self.clients.token(ev.client, out.append))
+        sent = cc.offer(holo, to_agent, now) if to_agent else cc.withdraw(holo, now)
 
-    def _list(self, ev: ServiceRequested, replies: list[tuple[str, Frame]]) -> None:
-        states = dict(self.node.states)
+        def answered(replies: Replies, now: float) -> list[Effect]:
+            cc.on_offer_reply(holo, replies, now)  # answered: no more resending
+            return self._acked(ev, replies)
+
+        out.append(Request(sent.key, sent.frame, answered))
+
+    def _list(self, ev: ServiceRequested, replies: Replies) -> list[Effect]:
+        states = dict(self.states)
         for _, f in replies:
             if isinstance(f, HologramStates):
                 states = {s.hologram_id: s for s in f.states if not s.removed}
-        self.reply(ev.call_id, True, rosmsg.hologram_list(sorted(states.values(), key=lambda s: s.hologram_id)))
+        return [
+            self.reply(ev.call_id, True, rosmsg.hologram_list(sorted(states.values(), key=lambda s: s.hologram_id)))
+        ]
 
     # ------------------------------------------------------------------ spawn and remove
 
-    def _spawn(self, ev: ServiceRequested, args: dict[str, Any]) -> None:
+    def _spawn(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> Request:
         holo = self._hologram_id(args["id"], "id")
         if args["model"] and args["mesh_b64"]:
             raise FieldError("fields 'model', 'mesh_b64': expected one of them, got both", field="model")
@@ -274,39 +243,35 @@ class WorkspaceServices:
             load_model(data, fmt, name=holo)  # parses, or a ModelError says why (before anything is sent)
         else:
             raise FieldError("fields 'model', 'mesh_b64': expected a model name or a mesh, got neither", field="model")
-        headset = self.node.headset_of(ev.client)
+        headset = self.clients.headset_of(ev.client, ev.humans)
         pose = rosmsg.pose_from_msg(args["pose"], headset.axes if headset else rosmsg.Axes.ROS, "pose")
         if headset is not None:  # in the headset's world: to map
-            pose = self.node.to_map(headset.human_id, pose)
+            pose = self.aligned.to_map(headset.human_id, pose)
         agent = self._actor(ev)
         model_hash = content_hash(data)
-        spawn = HologramSpawn(self.node.header(stream="spawn"), holo, agent, model_hash, pose)
+        spawn = HologramSpawn(self.stamps.header(now, stream="spawn"), holo, agent, model_hash, pose)
 
-        def spawned(replies: list[tuple[str, Frame]]) -> None:
-            self._acked(ev, replies, id=holo)
-
-        def uploaded(replies: list[tuple[str, Frame]]) -> None:
+        def uploaded(replies: Replies, now: float) -> list[Effect]:
             if not any(isinstance(f, Reply) and f.ok for _, f in replies):
-                self._acked(ev, replies, id=holo)
-                return
-            self.node.request(self.node.key("coord.spawn", hologram_id=holo, agent_id=agent), spawn, spawned)
+                return self._acked(ev, replies, id=holo)
+            key = self.stamps.key("coord.spawn", hologram_id=holo, agent_id=agent)
+            return [Request(key, spawn, lambda replies, now: self._acked(ev, replies, id=holo))]
 
-        blob = ModelBlob(self.node.header(stream="upload"), model_hash, fmt, data)
-        self.node.request(self.node.key("coord.upload", model_hash=model_hash), blob, uploaded)
+        blob = ModelBlob(self.stamps.header(now, stream="upload"), model_hash, fmt, data)
+        return Request(self.stamps.key("coord.upload", model_hash=model_hash), blob, uploaded)
 
-    def _remove(self, ev: ServiceRequested, args: dict[str, Any]) -> None:
+    def _remove(self, ev: ServiceRequested, args: dict[str, Any], now: float) -> Request:
         holo = self._hologram_id(args["id"], "id")
         agent = self._actor(ev)
-        rm = HologramRemove(self.node.header(stream="remove"), holo, agent)
-        done: Callable[[list[tuple[str, Frame]]], None] = lambda replies: self._acked(ev, replies)  # noqa: E731
-        self.node.request(self.node.key("coord.remove", hologram_id=holo, agent_id=agent), rm, done)
+        rm = HologramRemove(self.stamps.header(now, stream="remove"), holo, agent)
+        key = self.stamps.key("coord.remove", hologram_id=holo, agent_id=agent)
+        return Request(key, rm, lambda replies, now: self._acked(ev, replies))
 
-    def _acked(self, ev: ServiceRequested, replies: list[tuple[str, Frame]], **more: Any) -> None:
+    def _acked(self, ev: ServiceRequested, replies: Replies, **more: Any) -> list[Effect]:
         """The coordinator's Reply as the service's answer."""
         answers = [f for _, f in replies if isinstance(f, Reply)]
         if not answers:
-            self.refuse(ev, "no coordinator answered", **more)
-        elif any(f.ok for f in answers):
-            self.reply(ev.call_id, True, {"ok": True, "reason": "", **more})
-        else:
-            self.refuse(ev, answers[0].reason or "refused", **more)
+            return [self.refuse(ev, "no coordinator answered", **more)]
+        if any(f.ok for f in answers):
+            return [self.reply(ev.call_id, True, {"ok": True, "reason": "", **more})]
+        return [self.refuse(ev, answers[0].reason or "refused", **more)]

@@ -3,7 +3,7 @@
 A model lives in its own frame (``T_map_model`` is the hologram's pose), in
 ROS axes (z up), metres, as stored in the file. Loading is pure: bytes and a
 format in, a :class:`HologramModel` out (trimesh parses; nothing reads files
-here, see :mod:`sarw_edge.holograms.files`).
+here: :func:`sarw_edge.data.models.read_model_file` reads a file).
 """
 
 from __future__ import annotations

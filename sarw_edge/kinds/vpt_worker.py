@@ -72,7 +72,7 @@ from sarw_edge.protocol.frames import (
 from sarw_edge.vpt.assign import Incarnation, WorkerSet
 from sarw_edge.vpt.fov import Headset, fov_of
 from sarw_edge.vpt.models import CasterCache, hologram_from_state
-from sarw_edge.vpt.objects import IncrementalObjects, ObjectParams, object_vpt
+from sarw_edge.vpt.objects import IncrementalObjects, ObjectParams
 from sarw_edge.vpt.raycast import Backend
 from sarw_edge.vpt.regions import RegionMap, RegionParams, RegionStatic, VoxelGrid, room_grid
 from sarw_edge.vpt.scene import StaticScene, VptHologram
@@ -100,11 +100,9 @@ class VptWorkerParams:
     ``forget_s``: a human unheard for this long is dropped with its caches.
     ``align_tol_m``, ``align_tol_deg``: how far a headset's alignment must move
     before its headset-frame mesh is moved (and its BVH rebuilt).
-    ``incremental``: recompute what changed only (a turning head: angles and
-    FoV, no rays; a moving hologram: its rays and those of the holograms it
-    may hide; :class:`~sarw_edge.vpt.objects.IncrementalObjects`); off, every
-    change recomputes every human's every hologram (the old way, kept to
-    measure against)."""
+    Each human's objects are recomputed where they changed only (a turning
+    head: angles and FoV, no rays; a moving hologram: its rays and those of
+    the holograms it may hide; :class:`~sarw_edge.vpt.objects.IncrementalObjects`)."""
 
     objects_hz: float = 10.0
     regions_hz: float = 2.0
@@ -124,7 +122,6 @@ class VptWorkerParams:
     forget_s: float = 60.0
     align_tol_m: float = 0.02
     align_tol_deg: float = 0.5
-    incremental: bool = True
 
 
 @dataclass
@@ -440,10 +437,7 @@ class VptWorker(Node[VptWorkerParams]):
         scene = scene_info[2] if scene_info is not None else None
         key = (h.eye.tobytes(), h.R.tobytes(), self._holo_version, scene_info[:2] if scene_info else None)
         if key != h.last_key:
-            if self.params.incremental:
-                h.last_objects = h.objects.update(scene, h.eye, h.R, holos, self.fov, self.object_params)
-            else:
-                h.last_objects = object_vpt(scene, h.eye, h.R, holos, self.fov, self.object_params)
+            h.last_objects = h.objects.update(scene, h.eye, h.R, holos, self.fov, self.object_params)
             h.last_key = key
             self.count("objects_computed")
         self.publish(

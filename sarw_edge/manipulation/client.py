@@ -36,9 +36,12 @@ once; one left unanswered is sent again like a claim.
 ``release_retry_s`` until it is answered, and given up after
 ``release_timeout_s`` (status RELEASED, reason ``"undelivered"``); releasing
 is idempotent (the coordinator answers a release of what one does not hold
-``not_holder`` and changes nothing), so a repeated one is harmless. ``due``
-returns the retries of claims and releases alike (``Outgoing.kind``; answer
-them through :meth:`ClaimClient.on_reply`). Whoever watches the
+``not_holder`` and changes nothing), so a repeated one is harmless. Offers
+and withdrawals are sent again likewise until answered (a repeated offer
+replaces itself, a repeated withdrawal is answered ``no_offer``); an offer
+given up leaves the hologram ours (GRANTED, reason ``"undelivered"``). ``due``
+returns the retries of claims, releases and offers alike (``Outgoing.kind``;
+answer them through :meth:`ClaimClient.on_reply`). Whoever watches the
 coordinator's ``coord/epoch/<n>`` token tells the client with
 :meth:`ClaimClient.on_coordinator`: while it is gone nothing is resent and
 :meth:`ClaimClient.move` holds the newest move of each held hologram
@@ -121,6 +124,14 @@ class Outgoing:
 
 
 @dataclass
+class _PendingOffer:
+    #: the agent offered to ("": a withdrawal)
+    to_agent: str
+    since: float
+    next_at: float
+
+
+@dataclass
 class _PendingRelease:
     pose: Pose | None
     reason: str
@@ -162,10 +173,18 @@ class ClaimClient:
         #: hologram id -> the holder offering it to us
         self._offers: dict[str, str] = {}
         self._releases: dict[str, _PendingRelease] = {}
+        #: offers and withdrawals of our holograms not yet answered
+        self._offers_out: dict[str, _PendingOffer] = {}
         self._held_moves: dict[str, HologramMove] = {}
         self._seq = 0
         #: figures for health frames: releases resent, given up; moves held
-        self.counters: dict[str, int] = {"releases_resent": 0, "releases_undelivered": 0, "moves_held": 0}
+        self.counters: dict[str, int] = {
+            "releases_resent": 0,
+            "releases_undelivered": 0,
+            "offers_resent": 0,
+            "offers_undelivered": 0,
+            "moves_held": 0,
+        }
 
     # ------------------------------------------------------------------ reads
 
@@ -222,6 +241,7 @@ class ClaimClient:
         self._retry_at[hologram_id] = now + self.retry_s
         self._accepting.discard(hologram_id)
         self._releases.pop(hologram_id, None)
+        self._offers_out.pop(hologram_id, None)
         return self._claim_frame(hologram_id, now)
 
     def accept(self, hologram_id: str, now: float) -> Outgoing:
@@ -233,21 +253,24 @@ class ClaimClient:
 
     def offer(self, hologram_id: str, to_agent: str, now: float) -> Outgoing:
         """Offer our hologram to ``to_agent`` (OFFERED; ours until they accept).
-        Not ours: sent all the same, the coordinator refuses it."""
+        Not ours: sent all the same, the coordinator refuses it. Sent again
+        by :meth:`due` until answered."""
         v = self.view(hologram_id)
         if v.status in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
             self._views[hologram_id] = replace(v, status=ClaimStatus.OFFERED, offered_to=to_agent, since=now)
-        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, to_agent)
-        return Outgoing(
-            hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id, agent_id=self.agent_id), frame
-        )
+            self._offers_out[hologram_id] = _PendingOffer(to_agent, now, now + self.release_retry_s)
+        return self._offer_frame(hologram_id, to_agent, now)
 
     def withdraw(self, hologram_id: str, now: float) -> Outgoing:
         """Take an offer back: ours again (GRANTED), unless it was accepted meanwhile."""
         v = self.view(hologram_id)
         if v.status is ClaimStatus.OFFERED:
             self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", since=now)
-        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, "")
+            self._offers_out[hologram_id] = _PendingOffer("", now, now + self.release_retry_s)
+        return self._offer_frame(hologram_id, "", now)
+
+    def _offer_frame(self, hologram_id: str, to_agent: str, now: float) -> Outgoing:
+        frame = OwnershipOffer(self._header(now), hologram_id, self.agent_id, to_agent)
         return Outgoing(
             hologram_id, keys.key(self.workspace, "coord.offer", hologram_id=hologram_id, agent_id=self.agent_id), frame
         )
@@ -267,14 +290,33 @@ class ClaimClient:
         self._views[hologram_id] = replace(v, status=ClaimStatus.RELEASING, since=now)
         self._retry_at.pop(hologram_id, None)
         self._held_moves.pop(hologram_id, None)
+        self._offers_out.pop(hologram_id, None)
         r = self._releases[hologram_id] = _PendingRelease(pose, reason, now, now + self.release_retry_s)
         return self._release_frame(hologram_id, now, r)
 
     def due(self, now: float) -> list[Outgoing]:
-        """Requests to send again now: pending claims every ``retry_s``, releases
-        not yet answered every ``release_retry_s`` (none while the coordinator
-        is known to be gone: :meth:`on_coordinator` makes them due when it is back)."""
+        """Requests to send again now: pending claims every ``retry_s``, releases,
+        offers and withdrawals not yet answered every ``release_retry_s`` (none
+        while the coordinator is known to be gone: :meth:`on_coordinator` makes
+        them due when it is back). An offer unanswered for ``release_timeout_s``
+        is given up: the hologram is ours as before (GRANTED, reason
+        ``"undelivered"``)."""
         out = []
+        for hid, o in list(self._offers_out.items()):
+            v = self._views.get(hid)
+            wanted = ClaimStatus.OFFERED if o.to_agent else ClaimStatus.GRANTED
+            if v is None or v.status is not wanted or v.offered_to != o.to_agent:
+                del self._offers_out[hid]
+            elif now - o.since > self.release_timeout_s:
+                del self._offers_out[hid]
+                self.counters["offers_undelivered"] += 1
+                self._views[hid] = replace(
+                    v, status=ClaimStatus.GRANTED, offered_to="", reason="undelivered", since=now
+                )
+            elif self.coordinator_up and now >= o.next_at:
+                o.next_at = now + self.release_retry_s
+                self.counters["offers_resent"] += 1
+                out.append(self._offer_frame(hid, o.to_agent, now))
         for hid, r in list(self._releases.items()):
             v = self._views.get(hid)
             if v is None or v.status is not ClaimStatus.RELEASING:
@@ -303,12 +345,15 @@ class ClaimClient:
 
     def on_coordinator(self, alive: bool, now: float) -> list[Outgoing]:
         """The coordinator's token came (``alive``) or went. When it comes back,
-        every pending claim and release is due now: the requests to send."""
+        every pending claim, release, offer and withdrawal is due now: the
+        requests to send."""
         self.coordinator_up = alive
         if not alive:
             return []
         for r in self._releases.values():
             r.next_at = now
+        for o in self._offers_out.values():
+            o.next_at = now
         for hid in self._retry_at:
             self._retry_at[hid] = now
         return self.due(now)
@@ -376,12 +421,18 @@ class ClaimClient:
         return self.on_release_reply(out.hologram_id, replies, now)
 
     def on_offer_reply(self, hologram_id: str, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
-        """Read the answer of an offer: refused (not ours any more, ...) -> back to GRANTED."""
+        """Read the answer of an offer or a withdrawal (``[]``: no coordinator
+        answered; sent again): an offer refused (not ours any more, ...) -> back
+        to GRANTED."""
         v = self.view(hologram_id)
         for _key, f in replies:
-            if isinstance(f, Reply) and not f.ok and v.status is ClaimStatus.OFFERED:
+            if not isinstance(f, Reply):
+                continue
+            self._offers_out.pop(hologram_id, None)
+            if not f.ok and v.status is ClaimStatus.OFFERED:
                 self._views[hologram_id] = replace(v, status=ClaimStatus.GRANTED, offered_to="", reason=f.reason)
                 return self._views[hologram_id]
+            return v
         return v
 
     def on_release_reply(self, hologram_id: str, replies: list[tuple[str, Frame]], now: float) -> ClaimView:
@@ -464,6 +515,7 @@ class ClaimClient:
         self._retry_at.pop(hologram_id, None)
         self._accepting.discard(hologram_id)
         self._releases.pop(hologram_id, None)
+        self._offers_out.pop(hologram_id, None)
         self._held_moves.pop(hologram_id, None)
 
     def _set(
@@ -478,6 +530,7 @@ class ClaimClient:
             self._releases.pop(hid, None)
         if status not in (ClaimStatus.GRANTED, ClaimStatus.OFFERED):
             self._held_moves.pop(hid, None)
+            self._offers_out.pop(hid, None)
         return v
 
 

@@ -88,9 +88,6 @@ def build_node(args: NodeSpecArgs, bus: Any) -> Node[Any]:
 
 #: set by ``sarw-edge up`` in its children: a node whose supervisor vanished stops
 ENV_SUPERVISOR = "SARW_SUPERVISOR_PID"
-#: ``0``: every sample waits for the node's own thread, never handled on
-#: zenoh's (the old way; the benchmarks compare the two)
-ENV_INLINE = "SARW_INLINE_HANDLERS"
 
 
 def _watch(node: Node[Any], stop: threading.Event) -> None:
@@ -140,7 +137,7 @@ def run_node_process(args: NodeSpecArgs, settings: Any) -> int:
         watcher = threading.Thread(target=_watch, args=(node, stop), daemon=True)
         watcher.start()
         log.info("%s %s/%s incarnation %s running", args.kind, args.device_id, args.node_id, node.ctx.incarnation)
-        run_node(node, stop, inline=os.environ.get(ENV_INLINE, "1") != "0", freeze_gc=True)
+        run_node(node, stop, freeze_gc=True)
         code = EXIT_OK
         if getattr(node, "finished", False):
             log.info("%s/%s finished", args.device_id, args.node_id)

@@ -421,7 +421,7 @@ class Supervisor:
             if beyond_loopback(ep) and not ep.startswith(("tls/", "quic/")):
                 log.warning(
                     "device %s listens on %s beyond loopback without TLS: anyone on that network can join and act as "
-                    "any device; between machines use the secure profile (certificates, TLS, access rules: README)",
+                    "any device; between machines use the secure profile (certificates, TLS, access rules: docs/security.md)",
                     self.device.device,
                     ep,
                 )

@@ -1,7 +1,7 @@
 """The scene view (pure): workspace frames in, renderer-neutral primitives out.
 
 One module draws the workspace for every viewer: the Foxglove channels of
-recordings and of ``sarw-edge view`` (:mod:`sarw_edge.viewer.foxglove`), and
+recordings and of ``sarw-edge view`` (:mod:`sarw_edge.viewer.render`), and
 the ROS 2 bridge's markers. It produces typed primitives (meshes with colours,
 shapes, labels, frustums and paths as lines, floor grids, transforms, clouds,
 images, log lines), never a renderer's message::

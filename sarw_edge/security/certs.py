@@ -23,7 +23,7 @@ taken for no other signature of the CA). A device checks it against
 
 The CA is made once and reused; certificates are issued anew on every run
 (rotation: run again, copy, restart). ``--new-ca`` replaces the CA, which is
-also how a stolen device is shut out for good (see the README).
+also how a stolen device is shut out for good (``docs/security.md``).
 """
 
 from __future__ import annotations

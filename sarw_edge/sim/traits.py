@@ -57,8 +57,8 @@ The paper's robot is a TurtleBot2 (Kobuki base) driven by the ROS navigation
 stack with its map built beforehand by RTAB-Map. The "measured" robot
 (:func:`sample_robot_traits`) runs at the limits its navigation stack runs at,
 not at the base's; the "ideal" robot (:data:`IDEAL_ROBOT`, ``--robot-model
-ideal``) is the study's robot before this table: the base's limits, a perfect
-pose, no planning delay, no dwell.
+ideal``) is an idealised robot: the base's limits, a perfect pose, no
+planning delay, no dwell.
 
 =========================  ===============================  ===================================================
 parameter                  measured: per-trial draw          source
@@ -84,12 +84,12 @@ max_angular (deg/s)        min(U(1.0, 5.0) rad/s, 180)       ``max_rot_vel`` 1.0
 angular_accel (rad/s^2)    U(1.0, 2.0)                       ``acc_lim_theta`` 1.0 (1c682af) and 2.0 (2d8833e);
                                                              the smoother's ``accel_lim_w`` 5.4 does not bind
 goal_tolerance (m)         0.15 (fixed)                      ``xy_goal_tolerance`` 0.15 (both versions; ideal:
-                                                             0.05, the old base's waypoint tolerance)
+                                                             0.05, the simulated base's waypoint tolerance)
 yaw_tolerance (rad)        0.3 (fixed)                       ``yaw_goal_tolerance`` 0.3 (both versions): the
                                                              robot turns to face what it picks or hands over
                                                              until within it (ideal: no turn)
 replan_s (s)               1.0 (fixed)                       turtlebot_navigation/param/move_base_params.yaml:
-                                                             ``planner_frequency`` 1.0 Hz (ideal: 3 s, the old
+                                                             ``planner_frequency`` 1.0 Hz (ideal: 3 s, the robot
                                                              agent's default)
 plan_delay_s (s)           U(0, 0.2) + 0.05                  the same file: ``controller_frequency`` 5.0 Hz (a
                                                              new plan reaches the base at the controller's next
@@ -186,7 +186,7 @@ class RobotTraits:
     radius: float = 0.177
 
 
-#: the robot of the study before the measured traits: the Kobuki's limits, a
+#: the idealised robot, without the measured traits: the Kobuki's limits, a
 #: perfect pose, no planning delay, no dwell
 IDEAL_ROBOT = RobotTraits()
 

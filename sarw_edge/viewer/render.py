@@ -15,6 +15,7 @@ import math
 from typing import Any
 
 import numpy as np
+from foxglove.messages import LinePrimitiveLineType, PackedElementFieldNumericType, SceneEntityDeletionType
 from numpy.typing import NDArray
 
 from sarw_edge.sceneview.primitives import (
@@ -35,7 +36,6 @@ from sarw_edge.sceneview.primitives import (
     kind_of,
     topic_kind,
 )
-from sarw_edge.viewer import schemas as S
 
 Msg = dict[str, Any]
 
@@ -108,7 +108,12 @@ def _triangles(m: Mesh) -> Msg:
     }
 
 
-_LINE_TYPE = {LineMode.STRIP: S.LINE_STRIP, LineMode.LOOP: S.LINE_LOOP, LineMode.LIST: S.LINE_LIST}
+_LINE_TYPE = {
+    LineMode.STRIP: LinePrimitiveLineType.LineStrip.value,
+    LineMode.LOOP: LinePrimitiveLineType.LineLoop.value,
+    LineMode.LIST: LinePrimitiveLineType.LineList.value,
+}
+_UINT8, _FLOAT32 = PackedElementFieldNumericType.Uint8.value, PackedElementFieldNumericType.Float32.value
 
 
 def entity(e: Entity, stamp: float) -> Msg:
@@ -163,7 +168,7 @@ def entity(e: Entity, stamp: float) -> Msg:
 
 def scene_update(f: SceneFrame) -> Msg:
     return {
-        "deletions": [{"timestamp": time_of(f.stamp), "type": S.DELETE_ALL, "id": ""}],
+        "deletions": [{"timestamp": time_of(f.stamp), "type": SceneEntityDeletionType.All.value, "id": ""}],
         "entities": [entity(e, f.stamp) for e in f.entities],
     }
 
@@ -187,7 +192,7 @@ def _b64(data: bytes | NDArray[Any]) -> str:
     return base64.b64encode(data if isinstance(data, bytes) else np.ascontiguousarray(data).tobytes()).decode()
 
 
-_RGBA_FIELDS = [("red", S.UINT8), ("green", S.UINT8), ("blue", S.UINT8), ("alpha", S.UINT8)]
+_RGBA_FIELDS = [("red", _UINT8), ("green", _UINT8), ("blue", _UINT8), ("alpha", _UINT8)]
 
 
 def point_cloud(f: CloudFrame) -> Msg:
@@ -201,7 +206,7 @@ def point_cloud(f: CloudFrame) -> Msg:
     else:
         packed["rgba"][:, :3] = 255
     packed["rgba"][:, 3] = 255
-    fields = [{"name": c, "offset": 4 * i, "type": S.FLOAT32} for i, c in enumerate("xyz")]
+    fields = [{"name": c, "offset": 4 * i, "type": _FLOAT32} for i, c in enumerate("xyz")]
     fields += [{"name": nm, "offset": 12 + i, "type": t} for i, (nm, t) in enumerate(_RGBA_FIELDS)]
     return {
         "timestamp": time_of(f.stamp),
@@ -218,7 +223,7 @@ def grid(f: GridFrame) -> Msg:
     cols = f.cells.shape[1]
     cells = np.concatenate([f.rgba(), f.cells[:, :, None]], axis=2).astype(np.uint8)
     fields = [{"name": nm, "offset": i, "type": t} for i, (nm, t) in enumerate(_RGBA_FIELDS)]
-    fields.append({"name": "code", "offset": 4, "type": S.UINT8})
+    fields.append({"name": "code", "offset": 4, "type": _UINT8})
     return {
         "timestamp": time_of(f.stamp),
         "frame_id": f.frame_id,

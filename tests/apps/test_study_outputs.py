@@ -1,5 +1,5 @@
-"""What the study writes, as a user reads it: every file listed in the
-README, results.json rounded to what was measured, progress as plain lines
+"""What the study writes, as a user reads it: every file listed in
+docs/cli.md, results.json rounded to what was measured, progress as plain lines
 off a terminal, figures with units, legends, titles naming their trial, and
 labels that keep off each other."""
 
@@ -18,7 +18,7 @@ from sarw_edge.apps.study.figures import fig_costs, fig_map
 from sarw_edge.apps.study.study import STUDY_FILES, StudyConfig, Trial, progress_to, run_study
 from sarw_edge.workspace.files import load_scenario
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+CLI_DOC = Path(__file__).resolve().parents[2] / "docs" / "cli.md"
 SCENARIO = "compact-1h1r"
 
 
@@ -30,11 +30,11 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     return out, log.getvalue()
 
 
-def test_every_file_the_study_writes_is_in_the_readme(study: tuple[Path, str]) -> None:
+def test_every_file_the_study_writes_is_in_the_cli_doc(study: tuple[Path, str]) -> None:
     out, _ = study
     written = sorted(p.name for p in out.iterdir())
     assert written == sorted(STUDY_FILES)
-    section = README.read_text().split("## The study", 1)[1].split("\n## ", 1)[0]
+    section = CLI_DOC.read_text().split("## The study", 1)[1].split("\n## ", 1)[0]
     for name in written:
         assert f"`{name}`" in section, name
 
@@ -54,7 +54,7 @@ def test_results_json_keeps_the_precision_measured(study: tuple[Path, str]) -> N
             assert _decimals(stats[k]) <= 2, (k, stats[k])
     assert _decimals(res["welch_t"]) <= 3 and _decimals(res["welch_df"]) <= 3
     assert len(re.sub(r"[^0-9]", "", f"{res['p_value']:e}".split("e")[0]).rstrip("0")) <= 3
-    # no float in the file is longer than that (the old 161.69999999999496)
+    # no float in the file is longer than that (such as 161.69999999999496)
     assert not re.search(r"\d\.\d{7,}", (out / "results.json").read_text())
 
 

@@ -42,8 +42,8 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame, GameEvent, HologramMove, HologramState, HologramStates
 from sarw_edge.workspace.files import load_scenario
 from sarw_edge.workspace.game import DropZone
-from tests.support.procs import REPO, free_port, listening, open_test_bus, process_log, spawn_node, stop_process
-from tests.support.procs import zenoh_router as _router
+from sarw_testkit.procs import REPO, free_port, listening, open_test_bus, process_log, spawn_node, stop_process
+from sarw_testkit.procs import zenoh_router as _router
 
 APP_DIR = REPO / "sarw_edge" / "data" / "headset_app"
 CHROMIUM = "/usr/bin/chromium"

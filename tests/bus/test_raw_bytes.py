@@ -13,7 +13,7 @@ from sarw_edge.bus.memory import MemoryNetwork
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import encode, encoding_for
 from sarw_edge.protocol.frames import Header, RosMessage
-from tests.support.procs import free_port, open_test_bus, wait_for, zenoh_router
+from sarw_testkit.procs import free_port, open_test_bus, wait_for, zenoh_router
 
 WS = "raw"
 

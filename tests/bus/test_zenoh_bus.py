@@ -14,7 +14,7 @@ from sarw_edge.errors import BusError, ConfigError, DecodeError, ProtocolError, 
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.codec import encode
 from sarw_edge.protocol.frames import Frame, Header, HeadPose, NodeHealth, Pose, RosMessage
-from tests.support.procs import free_port, open_test_bus, wait_for, zenoh_router
+from sarw_testkit.procs import free_port, open_test_bus, wait_for, zenoh_router
 
 WS = "bt"
 

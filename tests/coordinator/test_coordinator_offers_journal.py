@@ -42,9 +42,7 @@ from sarw_edge.protocol.frames import (
     Reply,
 )
 from sarw_edge.store import Store
-from tests.coordinator.test_coordinator_core import MODEL, answer, pose, tok
-from tests.coordinator.test_coordinator_node import WS, coordinator_params
-from tests.support.procs import (
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     open_test_bus,
@@ -54,6 +52,8 @@ from tests.support.procs import (
     wait_for,
     zenoh_router,
 )
+from tests.coordinator.test_coordinator_core import MODEL, answer, pose, tok
+from tests.coordinator.test_coordinator_node import WS, coordinator_params
 
 GRACE = 1.0
 

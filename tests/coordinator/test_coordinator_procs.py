@@ -30,7 +30,7 @@ from sarw_edge.protocol.frames import (
     Reply,
 )
 from sarw_edge.store import ENV_RUN_DIR
-from tests.support.procs import (
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     open_test_bus,

@@ -15,8 +15,8 @@ from websockets.exceptions import InvalidStatus
 
 from sarw_edge.gateway.throttle import AuthThrottle, redact
 from sarw_edge.security.issue import make_certs
+from sarw_testkit.procs import copy_lab
 from tests.gateway.conftest import running_gateway
-from tests.support.procs import copy_lab
 
 SECRET = "s3cret-do-not-log"
 

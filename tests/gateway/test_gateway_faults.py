@@ -22,8 +22,7 @@ from websockets.sync.client import ClientConnection, connect
 from sarw_edge.bus.zenoh_bus import ZenohBus
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import HeadPose, NodeHealth
-from tests.gateway.conftest import ros_client
-from tests.support.procs import (
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     listening,
@@ -34,7 +33,8 @@ from tests.support.procs import (
     wait_for,
     zenoh_router,
 )
-from tests.support.rawws import RawClient
+from sarw_testkit.rawws import RawClient
+from tests.gateway.conftest import ros_client
 
 WS = "faults"
 MB = 1_000_000

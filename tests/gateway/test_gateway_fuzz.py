@@ -9,7 +9,7 @@ import logging
 import random
 
 from sarw_edge.errors import GatewayError
-from tests.support.gateway_fuzz import corpus, fuzz_gateway, world
+from sarw_testkit.gateway_fuzz import corpus, fuzz_gateway, world
 
 
 def test_fuzzed_inputs_are_taken_or_refused_never_raised() -> None:

@@ -29,8 +29,8 @@ from sarw_edge.protocol.frames import (
     OwnershipGrant,
     OwnershipRelease,
 )
+from sarw_testkit.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, stop_process, zenoh_router
 from tests.gateway.conftest import Inbox, ros_client
-from tests.support.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, stop_process, zenoh_router
 
 WS = "test"
 H1 = (2.0, 1.0, 0.8)

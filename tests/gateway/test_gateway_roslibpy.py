@@ -14,8 +14,8 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosedError, InvalidStatus
 
 from sarw_edge.kinds.gateway import Gateway
+from sarw_testkit.rawws import RawClient
 from tests.gateway.conftest import Inbox, running_gateway, wait_until
-from tests.support.rawws import RawClient
 
 TRANSPORT = "asyncio"
 

@@ -6,8 +6,6 @@ from __future__ import annotations
 import json
 from typing import Any
 
-import pytest
-
 from sarw_edge.gateway.server import InlineRunner
 from sarw_edge.kinds.coordinator import CoordinatorNode
 from sarw_edge.kinds.gateway import Gateway
@@ -19,11 +17,11 @@ WS = "sim"
 N = 30
 
 
-def _world(full_table: bool) -> tuple[Lockstep, Gateway, Any, Any]:
+def _world() -> tuple[Lockstep, Gateway, Any, Any]:
     ls = Lockstep(WS, health=False)
     holos = [{"id": f"h{i}", "model": "tomato", "position": [0.1 * i, 0.0, 0.8]} for i in range(N)]
     ls.add(CoordinatorNode, "coord", {"claim_window_ms": 0.0, "keepalive_hz": 1.0, "holograms": holos})
-    gw = ls.add(Gateway, "gw", {"headsets": [{"human_id": "alice"}], "tf_full_table": full_table})
+    gw = ls.add(Gateway, "gw", {"headsets": [{"human_id": "alice"}]})
     assert isinstance(gw.runner, InlineRunner)
     app = gw.runner.connect("app")
     gw.runner.feed(app, json.dumps({"op": "subscribe", "topic": "/alice/holograms", "type": "tf2_msgs/TFMessage"}))
@@ -50,9 +48,8 @@ def _transforms(app: Any) -> list[list[str]]:
     return out
 
 
-@pytest.mark.parametrize("full_table", [False, True])
-def test_a_move_sends_the_moved_transform_and_the_keepalive_the_table(full_table: bool) -> None:
-    ls, _, app, bus = _world(full_table)
+def test_a_move_sends_the_moved_transform_and_the_keepalive_the_table() -> None:
+    ls, _, app, bus = _world()
     try:
         t = ls.clock.now()
         for k in range(5):  # five moves, 50 ms apart, between two keepalives
@@ -63,11 +60,8 @@ def test_a_move_sends_the_moved_transform_and_the_keepalive_the_table(full_table
             ls.run_until(t + 0.05 * (k + 1))
         moves = _transforms(app)
         assert len(moves) == 5
-        if full_table:
-            assert all(len(m) == N for m in moves)  # the old way: the table every time
-        else:
-            assert all(m == ["h3"] for m in moves)
-            ls.run_until(ls.clock.now() + 1.1)  # a keepalive: the whole table comes back
-            assert any(len(m) == N for m in _transforms(app))
+        assert all(m == ["h3"] for m in moves)
+        ls.run_until(ls.clock.now() + 1.1)  # a keepalive: the whole table comes back
+        assert any(len(m) == N for m in _transforms(app))
     finally:
         ls.close()

@@ -1,7 +1,7 @@
 """A synthetic room for alignment tests: humans walking, headsets with their own
 worlds and clocks, robots whose cameras see anonymous noisy keypoints.
 
-Noise, as the issue states it: keypoints with 2 cm (std, each axis), headset
+Noise: keypoints with 2 cm (std, each axis), headset
 stamps 10 ms ahead of the robots' clock (plus 1 ms jitter).
 """
 

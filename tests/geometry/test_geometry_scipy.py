@@ -28,7 +28,7 @@ def test_matrices(qs: np.ndarray) -> None:
     R = Rotation.from_quat(qs).as_matrix()
     assert np.allclose(g.matrix_from_quat(qs), R, atol=ATOL, rtol=0)
     assert np.allclose(g.matrix_from_quat(qs[5]), R[5], atol=ATOL, rtol=0)
-    # batches of any shape, as before
+    # batches of any shape
     assert g.matrix_from_quat(qs.reshape(20, 20, 4)).shape == (20, 20, 3, 3)
     back = g.quat_from_matrix(R)
     assert np.allclose(back, Rotation.from_matrix(R).as_quat(canonical=True), atol=1e-15 * 10, rtol=0)

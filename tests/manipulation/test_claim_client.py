@@ -210,3 +210,49 @@ def test_a_release_is_given_up_at_its_deadline_and_the_hold_is_an_orphan() -> No
     assert c.orphans(table) == ["h", "x"]  # the coordinator still says r1 holds them
     c.claim("x", 32.0)
     assert c.orphans(table) == ["h"]
+
+
+def test_an_offer_and_a_withdrawal_sent_during_an_outage_are_sent_when_it_is_back() -> None:
+    c = ClaimClient(WS, "r1", AgentKind.ROBOT, tok("r1"), release_retry_s=0.25, release_timeout_s=30.0)
+    _granted(c, "h")
+    _granted(c, "g")
+    c.on_coordinator(False, 1.0)
+    offer = c.offer("h", "alice", 1.0)
+    assert c.on_reply(offer, [], 1.5).status is ClaimStatus.OFFERED  # nobody answered
+    c.offer("g", "alice", 1.0)
+    c.withdraw("g", 2.0)
+    assert c.due(10.0) == []  # nothing is sent while it is away
+    back = c.on_coordinator(True, 10.5)
+    assert sorted((o.kind, o.hologram_id, o.frame.to_agent) for o in back) == [  # type: ignore[union-attr]
+        ("offer", "g", ""),
+        ("offer", "h", "alice"),
+    ]
+    # still unanswered: sent again every release_retry_s, until an answer comes
+    assert c.due(10.6) == []
+    again = [o for o in c.due(10.76) if o.hologram_id == "h"]
+    assert len(again) == 1 and c.counters["offers_resent"] >= 3
+    v = c.on_reply(again[0], [("k", Reply(Header(), True, "", 4))], 10.8)
+    assert v.status is ClaimStatus.OFFERED and v.offered_to == "alice"
+    assert [o.hologram_id for o in c.due(20.0)] == ["g"]
+    (withdrawal,) = [o for o in back if o.hologram_id == "g"]
+    c.on_reply(withdrawal, [("k", Reply(Header(), True, "no_offer", 4))], 20.1)
+    assert c.due(30.0) == [] and c.status("g") is ClaimStatus.GRANTED
+
+
+def test_an_offer_never_answered_is_given_up_and_the_hologram_stays_ours() -> None:
+    c = ClaimClient(WS, "r1", AgentKind.ROBOT, tok("r1"), release_retry_s=0.25, release_timeout_s=30.0)
+    _granted(c, "h")
+    c.offer("h", "alice", 1.0)
+    c.on_coordinator(False, 1.5)
+    c.due(31.5)
+    v = c.view("h")
+    assert v.status is ClaimStatus.GRANTED and v.reason == "undelivered" and v.offered_to == ""
+    assert c.counters["offers_undelivered"] == 1 and c.due(40.0) == []
+
+
+def test_a_hand_over_during_the_wait_ends_the_resending() -> None:
+    c = ClaimClient(WS, "r1", AgentKind.ROBOT, tok("r1"), release_retry_s=0.25)
+    _granted(c, "h")
+    c.offer("h", "alice", 1.0)
+    c.on_ownership("k", OwnershipGrant(Header(), "h", "alice", 5, tok("alice")), 1.1)
+    assert c.status("h") is ClaimStatus.TRANSFERRED and c.due(2.0) == []

@@ -17,8 +17,8 @@ from sarw_edge.node.base import NodeContext
 from sarw_edge.node.clock import WallClock
 from sarw_edge.node.process import run_node
 from sarw_edge.protocol.frames import GameEvent, Header
+from sarw_testkit.procs import free_port, wait_for
 from tests.node.test_node_guard import Flaky, FlakyParams
-from tests.support.procs import free_port, wait_for
 
 WS = "ig"
 

@@ -30,8 +30,8 @@ from numpy.typing import NDArray
 from sarw_edge import geometry as g
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, HeadPose, Pose, RobotPose
+from sarw_testkit.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
 from tests.people.test_people_blazepose import shifted
-from tests.support.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
 
 WS = "pd"
 DEPTH_M = 1.2

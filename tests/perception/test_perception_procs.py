@@ -14,7 +14,7 @@ import pytest
 from sarw_edge.bus.zenoh_bus import ZenohBus
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import CameraInfo, Header, Image, PointCloud, Pose, RobotPose
-from tests.support.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
+from sarw_testkit.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
 
 WS = "pp"
 MOUNT = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]  # a level camera 0.5 m up

@@ -14,7 +14,7 @@ from sarw_edge.errors import KeyExprError, ProtocolError, ValidationError
 from sarw_edge.protocol import decode, encode, keys, to_json, zenoh_cli
 from sarw_edge.protocol.examples import examples
 from sarw_edge.protocol.frames import Frame, Header, RobotPose
-from tests.support.procs import endpoint, free_port, process_log, spawn, stop_process, wait_for, zenoh_router
+from sarw_testkit.procs import endpoint, free_port, process_log, spawn, stop_process, wait_for, zenoh_router
 
 ZENOH = Path(sys.executable).parent / "zenoh"
 EX = examples()

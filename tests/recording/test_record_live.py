@@ -32,8 +32,8 @@ import yaml
 from sarw_edge.protocol.sample import decode_sample
 from sarw_edge.recording.reader import Recording
 from sarw_edge.viewer.schemas import SCHEMAS
-from tests.support.foxglove import ViewClient, live_game_device, record_command, replay_command
-from tests.support.procs import (
+from sarw_testkit.foxglove import ViewClient, live_game_device, record_command, replay_command
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     listening,

@@ -32,8 +32,8 @@ from sarw_edge.recording.replay import LockstepReplay, Player, ReplayOptions
 from sarw_edge.recording.writer import McapSink, WriterOptions
 from sarw_edge.viewer.schemas import SCHEMAS
 from sarw_edge.workspace.files import load_scenario
+from sarw_testkit.procs import REPO
 from tests.recording.conftest import SCENARIO, Study
-from tests.support.procs import REPO
 
 
 def _frames(path: Path) -> list[tuple[str, bytes]]:

@@ -24,7 +24,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus
-from tests.support.procs import REPO, endpoint, free_port, spawn
+from sarw_testkit.procs import REPO, endpoint, free_port, spawn
 
 _DOMAINS = itertools.count((os.getpid() * 7) % 60)
 

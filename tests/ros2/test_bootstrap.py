@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from tests.support.procs import REPO
+from sarw_testkit.procs import REPO
 
 
 @pytest.mark.skipif(

@@ -17,8 +17,8 @@ import pytest
 from sarw_edge.bus.zenoh_bus import ZenohBus
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import GoalState, GoalStatus, Header, NodeHealth, OccupancyMap, RobotCommand, RobotPose
+from sarw_testkit.procs import kill_all, process_log, spawn_node, stop_process, wait_for
 from tests.ros2.netns import NetNs, Peer, bridge_command, netns, netns_available, ros2_available, router_with_socket
-from tests.support.procs import kill_all, process_log, spawn_node, stop_process, wait_for
 
 pytestmark = pytest.mark.skipif(
     not (netns_available() and ros2_available()), reason="needs the ros2 extra and unshare/nsenter"

@@ -14,8 +14,8 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import GoalState, GoalStatus, Header, RobotCommand, RobotPose
 from sarw_edge.workspace.files import load_scenario
 from sarw_edge.workspace.world import World
+from sarw_testkit.procs import kill_all, process_log, stop_process, wait_for
 from tests.ros2.netns import bridge_command, netns, netns_available, ros2_available, router_with_socket
-from tests.support.procs import kill_all, process_log, stop_process, wait_for
 
 pytestmark = pytest.mark.skipif(
     not (netns_available() and ros2_available()), reason="needs the ros2 extra and unshare/nsenter"

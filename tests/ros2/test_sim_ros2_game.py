@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
+from sarw_testkit.procs import REPO, process_log, stop_process
 from tests.ros2.netns import netns, netns_available, ros2_available
-from tests.support.procs import REPO, process_log, stop_process
 
 pytestmark = pytest.mark.skipif(
     not (netns_available() and ros2_available()), reason="needs the ros2 extra and unshare/nsenter"

@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
+from sarw_testkit.procs import REPO
 from tests.ros2.netns import ros2_available
-from tests.support.procs import REPO
 
 FORBIDDEN = ("sarw_edge.node", "sarw_edge.bus", "sarw_edge.kinds", "sarw_edge.runtime", "sarw_edge.ros2", "zenoh")
 

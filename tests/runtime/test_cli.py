@@ -15,7 +15,7 @@ from sarw_edge import __version__
 from sarw_edge.cli import main
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, RosMessage
-from tests.support.procs import (
+from sarw_testkit.procs import (
     REPO,
     free_port,
     open_test_bus,

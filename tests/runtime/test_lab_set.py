@@ -18,7 +18,7 @@ from sarw_edge.runtime.device_set import ERROR, check_set
 from sarw_edge.security.issue import make_certs
 from sarw_edge.security.profile import device_cfg
 from sarw_edge.workspace.files import load_game
-from tests.support.procs import copy_lab
+from sarw_testkit.procs import copy_lab
 
 ROBOT = """\
 workspace: w

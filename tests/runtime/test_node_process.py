@@ -6,7 +6,7 @@ import signal
 
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame, Header, NodeHealth, RosMessage
-from tests.support.procs import (
+from sarw_testkit.procs import (
     free_port,
     open_test_bus,
     process_log,

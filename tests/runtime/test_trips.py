@@ -18,7 +18,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, RosMessage
 from sarw_edge.runtime.inspect import status
 from sarw_edge.store import Store
-from tests.support import procs
+from sarw_testkit import procs
 
 
 def _settings(port: int) -> ZenohSettings:

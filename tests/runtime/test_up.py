@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from sarw_edge.runtime.inspect import gather
-from tests.support.procs import (
+from sarw_testkit.procs import (
     children_of,
     free_port,
     listening,
@@ -165,7 +165,7 @@ def test_up_with_a_bad_file_is_a_config_error(tmp_path: Path) -> None:
 
 
 def test_up_on_a_busy_port_says_so(tmp_path: Path) -> None:
-    from tests.support.procs import zenoh_router
+    from sarw_testkit.procs import zenoh_router
 
     port = free_port()
     with zenoh_router(port, WS):

@@ -14,8 +14,8 @@ import pytest
 
 from sarw_edge.errors import ConfigError
 from sarw_edge.runtime.device import parse_device
+from sarw_testkit.procs import free_port, process_log, sarw_edge, spawn, stop_process, wait_for
 from tests.runtime.test_up import WS, device_file
-from tests.support.procs import free_port, process_log, sarw_edge, spawn, stop_process, wait_for
 
 #: an external process that says what is wrong, as a node does, and exits 2
 BAD_EXTERNAL = "['{python}', '-c', 'import sys; print(\"error: no such lens\", file=sys.stderr); sys.exit(2)']"

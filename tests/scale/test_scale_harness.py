@@ -15,7 +15,7 @@ from sarw_edge.apps.scale.curves import fit_exponent
 from sarw_edge.apps.scale.figures import fanout, figures
 from sarw_edge.apps.scale.layout import deployment
 from sarw_edge.apps.scale.room import room_side, scenario
-from tests.support.procs import sarw_edge
+from sarw_testkit.procs import sarw_edge
 
 SMALL = ScaleConfig(humans=2, robots=3, holograms=20, seconds=3.0, warmup_s=2.0, workers=2)
 #: resident memory a node of the small configuration stays under (measured

@@ -24,8 +24,8 @@ import yaml
 from sarw_edge.apps.study.layout import device_file
 from sarw_edge.runtime.device import node_endpoint
 from sarw_edge.workspace.files import load_scenario
-from tests.support.netns import Hosts
-from tests.support.procs import REPO, process_log, spawn, stop_process
+from sarw_testkit.netns import Hosts
+from sarw_testkit.procs import REPO, process_log, spawn, stop_process
 
 SCENARIO = "compact-1h1r"
 ADDRESSES = {"coord": "192.0.2.1", "robot": "192.0.2.2", "gw": "192.0.2.3", "intruder": "192.0.2.9"}

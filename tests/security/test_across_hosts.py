@@ -24,10 +24,10 @@ import pytest
 import yaml
 
 from sarw_edge.workspace.files import load_scenario
+from sarw_testkit import netns
+from sarw_testkit.procs import REPO, process_log
 from tests.security.forge import HUGE
 from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, ENDPOINTS, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
-from tests.support import netns
-from tests.support.procs import REPO, process_log
 
 why_not = netns.available()
 pytestmark = pytest.mark.skipif(why_not is not None, reason=f"no network namespaces here: {why_not}")

@@ -18,7 +18,7 @@ from sarw_edge.security.certs import CertDir, read_identity, verify
 from sarw_edge.security.issue import make_certs
 from sarw_edge.security.policy import Policy
 from sarw_edge.security.profile import check_identity, device_cfg, tool_cfg
-from tests.support.procs import REPO, copy_lab
+from sarw_testkit.procs import REPO, copy_lab
 
 LAB = REPO / "deploy" / "lab"
 

@@ -23,7 +23,7 @@ from sarw_edge.security.issue import make_certs
 from sarw_edge.security.policy import Policy, access_control
 from sarw_edge.security.profile import ADMIN_ROUTER, VIEW_KEY, device_cfg, tls_section, view_cfg
 from sarw_edge.security.profile import device_view as policy_view
-from tests.support.procs import copy_lab, free_port
+from sarw_testkit.procs import copy_lab, free_port
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, HologramRemove, HologramStates, Pose, RobotPose
 from sarw_edge.runtime.device import load_device, parse_device
 from sarw_edge.security.policy import Policy, access_control, device_rules, minimal, node_rules
-from tests.support.procs import REPO, copy_lab, free_port, wait_for
+from sarw_testkit.procs import REPO, copy_lab, free_port, wait_for
 
 LAB = REPO / "deploy" / "lab"
 

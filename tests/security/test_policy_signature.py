@@ -16,7 +16,7 @@ from sarw_edge.runtime.device import load_device
 from sarw_edge.security.certs import CertDir, make_ca, sign_policy, verify_policy
 from sarw_edge.security.issue import make_certs
 from sarw_edge.security.profile import device_cfg, load_policy
-from tests.support.procs import copy_lab
+from sarw_testkit.procs import copy_lab
 
 
 @pytest.fixture

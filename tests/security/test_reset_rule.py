@@ -11,7 +11,7 @@ from sarw_edge.errors import ConfigError
 from sarw_edge.node.uses import Action, Uses
 from sarw_edge.runtime.device import load_device
 from sarw_edge.security.policy import Policy, access_control, device_rules, node_rules
-from tests.support.procs import REPO
+from sarw_testkit.procs import REPO
 
 LAB = REPO / "deploy" / "lab"
 RESET = "sarw/lab/coord/reset"

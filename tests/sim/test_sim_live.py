@@ -30,7 +30,7 @@ from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import HologramStates, NodeHealth
 from sarw_edge.runtime.inspect import reports
 from sarw_edge.workspace.files import load_scenario
-from tests.support.procs import REPO, free_port, listening, open_test_bus, wait_for
+from sarw_testkit.procs import REPO, free_port, listening, open_test_bus, wait_for
 
 
 def _pid(bus: Any, ws: str, node: str) -> int:

@@ -12,7 +12,7 @@ import subprocess
 import sys
 from typing import Any
 
-from tests.support.procs import REPO
+from sarw_testkit.procs import REPO
 
 SOAK = REPO / "tools" / "bench" / "soak.py"
 SECONDS = 36

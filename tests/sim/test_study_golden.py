@@ -1,5 +1,5 @@
-"""``--robot-model ideal`` is the study as it was before the robot got its
-measured traits: the same seed gives the same results.json."""
+"""``--robot-model ideal``, the idealised robot without the measured traits,
+is deterministic: the same seed gives the same results.json."""
 
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ import pytest
 
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Header, HeadPose, NodeHealth, Pose, SpatialMesh, VptObjects
-from tests.support.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
+from sarw_testkit.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
 
 WS = "vptbad"
 

@@ -8,7 +8,7 @@ import os
 import subprocess
 import sys
 
-from tests.support.procs import REPO
+from sarw_testkit.procs import REPO
 
 PROBE = """
 import json, os

@@ -20,7 +20,7 @@ from sarw_edge.protocol.frames import (
     Pose,
     VptObjects,
 )
-from tests.support.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
+from sarw_testkit.procs import free_port, kill_all, open_test_bus, process_log, spawn_node, wait_for, zenoh_router
 from tests.vpt.scenes import sphere_model
 
 WS = "vptp"

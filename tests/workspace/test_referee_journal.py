@@ -38,7 +38,7 @@ from sarw_edge.protocol.frames import (
 from sarw_edge.store import GameRecord, RefereeJournal, Store
 from sarw_edge.workspace.files import load_game
 from sarw_edge.workspace.referee import Collected, Ended
-from tests.support.procs import (
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     open_test_bus,

@@ -1,4 +1,4 @@
-"""Benchmark of shared perception (paper III-B; budgets in the README's table).
+"""Benchmark of shared perception (paper III-B; budgets in docs/benchmarks.md).
 
 * ``augment_cloud_ms``: a 512 x 424 RGB-D cloud (Kinect v2) plus the six game
   holograms of 4,096 samples each, placed and appended (budget 5 ms);

@@ -15,7 +15,7 @@
   zenoh's thread when the node is idle). Baseline: raw zenoh sessions (the
   bus's own sessions, the same direct callbacks) bouncing the same bytes,
   nothing decoded. ``queued_p99_us``: the same through sessions whose every
-  sample waits for the node's thread (the old receive path).
+  sample waits for the node's thread (the queued receive path).
   ``msgpack_p99_us``: raw zenoh with the least a user of it must do to read
   a field, ``msgpack.unpackb`` on receipt and ``packb`` to answer, nothing
   checked and no typed frame: how much of the gap to raw is decoding at all.
@@ -170,7 +170,7 @@ def _settings(port: int, mode: str) -> ZenohSettings:
 def responder(port: int) -> None:
     """The other process: bounce frames back through the bus (one session
     handling inline, as a node process does, one queueing every sample for
-    its thread, the old way), and raw bytes back through raw zenoh, until
+    its thread, the queued receive path), and raw bytes back through raw zenoh, until
     stdin closes."""
     inline = open_bus("pong", _settings(port, "client"))
     queued = open_bus("pong", _settings(port, "client"))

@@ -21,8 +21,8 @@
   moves, before the holder's next one); the largest of ``--runs``, with the
   median and each run. Kills fall at different times after the carry starts.
 
-All use only what every version of sarw-edge has, so the same file measures
-an older tree (copy it there) for a before/after comparison.
+All use only what every version of sarw-edge has, so the same file, copied
+into another checkout, measures that checkout as a baseline.
 
 Run: ``.venv/bin/python tools/bench/faults.py`` (``--only NAME``, ``--runs N``).
 """
@@ -42,13 +42,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from sarw_edge.bus.zenoh_bus import ZenohBus  # noqa: E402
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.frames import HologramStates, NodePresence  # noqa: E402
-from tests.support.procs import (  # noqa: E402
+from sarw_edge.bus.zenoh_bus import ZenohBus
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import HologramStates, NodePresence
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     listening,
@@ -57,6 +54,8 @@ from tests.support.procs import (  # noqa: E402
     wait_for,
     zenoh_router,
 )
+
+REPO = Path(__file__).resolve().parents[2]
 
 WS = "bfaults"
 #: the holograms of deploy/sim.yaml

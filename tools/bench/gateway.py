@@ -24,11 +24,9 @@ one JSON object per line:
   gateway A, whose gateway claims it for its human) at 100 Hz until every
   subscriber has it, a headset app on gateway B and a zenoh subscriber of
   the coordinator's states (the later of the two per move). Budget (the
-  README's table): 2 ms. Its ``robot_p99_ms``: a hologram moved by a robot
+  docs/benchmarks.md): 2 ms. Its ``robot_p99_ms``: a hologram moved by a robot
   (a zenoh session in this process, holding it through the coordinator)
-  until a headset client of gateway A sees the new state. With
-  ``--queued`` the baseline is this checkout with ``SARW_INLINE_HANDLERS=0``
-  (every sample waits for its node's thread, the old receive path), in turn.
+  until a headset client of gateway A sees the new state.
   Its ``floor_p99_ms``: what the machine allows for that topology, measured
   after ours in each round: raw zenoh sessions in the same processes and
   hops (this process as router, headset apps and subscriber; three relay
@@ -64,17 +62,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from websockets.asyncio.client import ClientConnection, connect
+
+from sarw_edge.bus.zenoh_bus import ZenohSettings, _direct, open_bus
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose
+from sarw_edge.protocol.sample import decode_sample
+from sarw_testkit.procs import client_settings, node_command, stop_process
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from websockets.asyncio.client import ClientConnection, connect  # noqa: E402
-
-from sarw_edge.bus.zenoh_bus import ZenohSettings, _direct, open_bus  # noqa: E402
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.frames import AgentKind, Header, HologramMove, OwnershipClaim, OwnershipGrant, Pose  # noqa: E402
-from sarw_edge.protocol.sample import decode_sample  # noqa: E402
-from tests.support.procs import client_settings, node_command, stop_process  # noqa: E402
 
 WS = "bench"
 #: latencies of the same moves seen on zenoh directly (robot -> coordinator -> here)
@@ -104,7 +100,7 @@ NODE_MODE = "peer"
 
 #: the checkout whose nodes run (this one, or ``--baseline-tree``)
 TREE = REPO
-#: more environment for the node processes (``--queued``: the old receive path)
+#: more environment for the node processes (``trace_move.py``: its trace points)
 NODE_ENV: dict[str, str] = {}
 
 
@@ -723,14 +719,9 @@ def main() -> None:
         "--rounds",
         type=int,
         default=1,
-        help="ours and the baselines (the floor, a tree, the queued path) in turn, N times",
+        help="ours and the baselines (the floor, a tree) in turn, N times",
     )
     ap.add_argument("--skip-move", action="store_true", help="leave out e2e_move_p99_ms")
-    ap.add_argument(
-        "--queued",
-        action="store_true",
-        help="the baseline: this checkout with every sample waiting for its node's thread (SARW_INLINE_HANDLERS=0)",
-    )
     ap.add_argument(
         "--saturation",
         action=argparse.BooleanOptionalAction,
@@ -769,23 +760,15 @@ def main() -> None:
     ours: list[dict[str, Any]] = []
     base: list[dict[str, Any]] = []
     floor: list[float] = []
-    global NODE_ENV
     quiet = argparse.Namespace(**{**vars(args), "saturation": False})
     for r in range(args.rounds):
-        NODE_ENV = {}
         # saturation (ours only) in the last round: its load must not precede a latency figure
         ours.append(run_tree(REPO, args if r == args.rounds - 1 else quiet))
         if not args.skip_move:
             floor += move_floor(args.seconds)
         if args.baseline_tree is not None:
             base.append(run_tree(args.baseline_tree.resolve(), quiet))
-        elif args.queued:
-            NODE_ENV = {"SARW_INLINE_HANDLERS": "0"}
-            base.append(run_tree(REPO, quiet))
-    NODE_ENV = {}
-    base_name = (
-        str(args.baseline_tree) if args.baseline_tree is not None else "the old receive path (SARW_INLINE_HANDLERS=0)"
-    )
+    base_name = str(args.baseline_tree)
     pose = np.concatenate([r["pose"] for r in ours])
     p99 = float(np.percentile(pose, 99))
     extra: dict[str, Any] = {"baseline": 1.6, "ratio": round(1.6 / p99, 3)}

@@ -28,20 +28,18 @@ import json
 import os
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from websockets.asyncio.client import connect
+
+from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
+from sarw_edge.protocol import keys
+from sarw_testkit.procs import free_port, listening, node_command, wait_for
+from sarw_testkit.rawws import RawClient
+
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from websockets.asyncio.client import connect  # noqa: E402
-
-from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus  # noqa: E402
-from sarw_edge.protocol import keys  # noqa: E402
-from tests.support.procs import free_port, listening, node_command, wait_for  # noqa: E402
-from tests.support.rawws import RawClient  # noqa: E402
 
 WS = "benchf"
 MB = 1_000_000

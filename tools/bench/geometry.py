@@ -7,10 +7,10 @@
 * ``minimal_sphere_5000_ms``: 5,000 points on a sphere's surface (every point
   on the hull: the hard case), same baseline.
 * ``matrix_from_quat_1000_us`` / ``_1_us``: rotation matrices of 1,000 (one)
-  quaternions, ours (scipy's ``Rotation``); baseline: the numpy formula
-  sarw-edge had before (``tests/geometry/quat_numpy.py``).
+  quaternions, ours (scipy's ``Rotation``); baseline: the closed-form
+  numpy formula (``tests/geometry/quat_numpy.py``).
 * ``quat_rotate_1000_us``: 1,000 vectors by 1,000 quaternions, ours (scipy's
-  ``apply``); baseline: the numpy formula sarw-edge had before.
+  ``apply``); baseline: the same closed-form numpy formula.
 * ``quat_multiply_1000_us``, ``quat_from_matrix_1000_us``, ``quat_slerp_1000_us``:
   ours (numpy); baseline: scipy's ``Rotation`` (``r0 * exp(t log(r0^-1 r1))`` through rotation vectors
   for the slerp), the peer a user would reach for.

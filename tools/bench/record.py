@@ -32,15 +32,12 @@ from typing import Any
 
 import yaml
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.codec import encode  # noqa: E402
-from sarw_edge.protocol.frames import Header, HologramState, HologramStates, Pose  # noqa: E402
-from sarw_edge.recording.reader import Recording  # noqa: E402
-from tests.support.foxglove import ViewClient, live_game_device, record_command, replay_command  # noqa: E402
-from tests.support.procs import (  # noqa: E402
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.codec import encode
+from sarw_edge.protocol.frames import Header, HologramState, HologramStates, Pose
+from sarw_edge.recording.reader import Recording
+from sarw_testkit.foxglove import ViewClient, live_game_device, record_command, replay_command
+from sarw_testkit.procs import (
     free_port,
     kill_all,
     listening,

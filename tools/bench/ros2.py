@@ -33,12 +33,11 @@ from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import Header, Pose, RobotPose
+from sarw_testkit.procs import free_port, node_command, open_test_bus, spawn, stop_process, wait_for, zenoh_router
 
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.frames import Header, Pose, RobotPose  # noqa: E402
-from tests.support.procs import free_port, node_command, open_test_bus, spawn, stop_process, wait_for, zenoh_router  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 PEER = [sys.executable, str(ROOT / "tools" / "bench" / "ros2_peer.py")]
 WS = "bench-ros2"

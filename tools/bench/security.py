@@ -58,9 +58,9 @@ from sarw_edge.protocol.frames import (  # noqa: E402
 from sarw_edge.security.certs import CertDir  # noqa: E402
 from sarw_edge.security.policy import access_control  # noqa: E402
 from sarw_edge.security.profile import load_policy, tls_section  # noqa: E402
+from sarw_testkit.netns import Hosts, available  # noqa: E402
+from sarw_testkit.procs import process_log, spawn, stop_process  # noqa: E402
 from tests.security.lab import ADDRESSES, lab, wait, write_files  # noqa: E402
-from tests.support.netns import Hosts, available  # noqa: E402
-from tests.support.procs import process_log, spawn, stop_process  # noqa: E402
 
 WS = "lab"
 DEVICE = {"coord": "coordinator", "robot": "robot1", "gw": "hololens-gw"}

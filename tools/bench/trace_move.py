@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import gateway as bench
 
 from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
-from tests.support.procs import stop_process
+from sarw_testkit.procs import stop_process
 
 SITE = Path(__file__).resolve().parent / "trace_site"
 

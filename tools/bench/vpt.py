@@ -42,7 +42,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 from collections import defaultdict  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -51,9 +50,6 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
-
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
 
 from sarw_edge.holograms.model import HologramModel, model_from_trimesh  # noqa: E402
 from sarw_edge.protocol import keys  # noqa: E402
@@ -344,7 +340,7 @@ class Harness:
     queryable) and vpt-worker processes."""
 
     def __init__(self, ws: str, humans: list[str], receive_regions: bool = True) -> None:
-        from tests.support.procs import free_port, open_test_bus, zenoh_router
+        from sarw_testkit.procs import free_port, open_test_bus, zenoh_router
 
         self.ws = ws
         self.humans = humans
@@ -384,7 +380,7 @@ class Harness:
         self.casts[f.node_id].append((f.uptime_s, f.counters.get("regions_cast", 0.0)))
 
     def spawn(self, worker: str, params: dict[str, Any]) -> None:
-        from tests.support.procs import spawn_node
+        from sarw_testkit.procs import spawn_node
 
         self.procs[worker] = spawn_node("vpt-worker", worker, self.port, params, self.ws)
 
@@ -432,7 +428,7 @@ class Harness:
         return {h: {f.worker for t, f in fs if t >= since} for h, fs in self.objects.items()}
 
     def close(self) -> None:
-        from tests.support.procs import kill_all
+        from sarw_testkit.procs import kill_all
 
         kill_all()
         self.bus.close()

@@ -5,6 +5,7 @@
     sarw-edge sim scale run --humans 4 --robots 4 --holograms 50 [--live] [--seconds 10] [--json]
     sarw-edge sim scale run --profile coordinator --holograms 1000 --robots 8 --live
     sarw-edge sim scale sweep --out runs/scale --doc docs/scale.md [--bench] [--only humans,robots] [--modes lockstep,live]
+                              [--baseline-tree DIR]                 before/after curves against that checkout
     sarw-edge sim scale doc --from runs/scale --doc docs/scale.md      redraw the note from saved results
     sarw-edge sim scale bench --from runs/scale                        scale_* benchmark lines
 
@@ -39,7 +40,6 @@ def parser() -> argparse.ArgumentParser:
     rn.add_argument("--workers", type=int, default=0, help="VPT workers (0: one per core)")
     rn.add_argument("--seed", type=int, default=0)
     rn.add_argument("--live", action="store_true", help="real processes over zenoh (default: lockstep)")
-    rn.add_argument("--full-recompute", action="store_true", help="VPT workers recompute everything on every change")
     rn.add_argument(
         "--out", type=Path, default=Path("runs/scale/work"), help="folder for the scenario and device files"
     )
@@ -55,7 +55,12 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--warmup", type=float, default=8.0, help="seconds before measuring (robots reach their first hologram)"
     )
-    sw.add_argument("--no-before", action="store_true", help="skip the before (full recompute) runs")
+    sw.add_argument(
+        "--baseline-tree",
+        type=Path,
+        default=None,
+        help="a checkout of an earlier commit: its lockstep runs of the same configurations are the before curves",
+    )
     sw.add_argument("--resume", action="store_true", help="keep OUT/results.jsonl and run only what it lacks")
     sw.add_argument("--bench", action="store_true", help="also run the bus and gateway benchmarks (tools/bench)")
     dc = sub.add_parser("doc", help="write the note from saved results")
@@ -80,7 +85,6 @@ def _run(ns: argparse.Namespace) -> int:
         warmup_s=ns.warmup,
         workers=ns.workers,
         seed=ns.seed,
-        incremental=not ns.full_recompute,
     )
     if ns.live:
         from sarw_edge.apps.scale.live_run import run_live
@@ -123,7 +127,7 @@ def _sweep(ns: argparse.Namespace, argv: Sequence[str]) -> int:
             raise ConfigError(f"--modes: expected lockstep and/or live, got {m!r}", field="modes")
     names = {s.name for s in _chosen(ns.only)}
     chosen = [s for s in sweeps(ns.seconds, ns.warmup) if s.name in names]
-    results = run_sweeps(chosen, modes, ns.out, before=not ns.no_before, resume=ns.resume, progress=_err)
+    results = run_sweeps(chosen, modes, ns.out, baseline_tree=ns.baseline_tree, resume=ns.resume, progress=_err)
     bench = run_benches(ns.out, _err) if ns.bench else load_results(ns.out / "bench.jsonl")
     write_doc(results, ns.doc, "sarw-edge sim scale " + " ".join(argv), bench)
     print(f"wrote {ns.out}/results.jsonl, {ns.doc} and its data, {ns.doc.parent / 'scale' / 'results.jsonl'}")

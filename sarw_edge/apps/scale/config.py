@@ -60,10 +60,6 @@ class ScaleConfig:
     keepalive_hz: float = 1.0
     #: claim and release cycles per second of the probe's own claimant
     claim_hz: float = 2.0
-    #: work grows with what changed: VPT workers recompute only what a change
-    #: touches, gateways send a headset the changed transforms, not the table
-    #: (False: both the old way, to measure against)
-    incremental: bool = True
 
     def __post_init__(self) -> None:
         limits = {"humans": (1, 64), "robots": (0, 64), "holograms": (1, 10_000), "per_gateway": (1, 64)}

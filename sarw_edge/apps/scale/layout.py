@@ -60,7 +60,6 @@ def gateway_specs(cfg: ScaleConfig, ports: list[int] | None = None) -> list[Node
             "headsets": [{"human_id": h} for h in humans],
             "publish_head_map": True,
             "queue_limit": 5000,
-            "tf_full_table": not cfg.incremental,
         }
         if ports is None:
             params["serve"] = False
@@ -89,8 +88,7 @@ def deployment(
         if s.kind == "sim-human":
             s = NodeSpec(s.kind, s.id, {**s.params, "look_hz": cfg.look_hz})
         if s.kind == "vpt-worker":
-            params = {**s.params, "incremental": cfg.incremental}
-            out.extend(NodeSpec(s.kind, f"vpt-{w}", params) for w in range(cfg.vpt_workers))
+            out.extend(NodeSpec(s.kind, f"vpt-{w}", s.params) for w in range(cfg.vpt_workers))
             continue
         out.append(s)
     return out

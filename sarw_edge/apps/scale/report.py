@@ -3,10 +3,10 @@
 Each sweep varies one of H, R and N around a base configuration (and the
 coordinator profile's table size, and the deployment of 8 humans and 8
 robots); every configuration runs under the lockstep driver (what it costs)
-and live (what it reaches). With ``before``, the lockstep runs are repeated
-the old way (VPT workers recomputing every human's every hologram on any
-change, gateways sending each headset the whole table on every change), for
-the before/after curves. Results go to ``OUT/results.jsonl`` as they come (an
+and live (what it reaches). With a baseline tree (a checkout of an earlier
+commit), the lockstep runs of the humans, holograms and coordinator sweeps
+are repeated with that checkout's harness (``sarw-edge sim scale run
+--json`` there), for the before/after curves. Results go to ``OUT/results.jsonl`` as they come (an
 interrupted sweep resumes with ``--resume``); the note (tables, log-log
 plots under ``docs/scale/``, fitted exponents, where each budget is first
 missed and what limits it there) is written from that file alone, so
@@ -75,12 +75,13 @@ def run_sweeps(
     chosen: Sequence[Sweep],
     modes: Sequence[str],
     out: Path,
-    before: bool = True,
+    baseline_tree: Path | None = None,
     resume: bool = False,
     progress: Progress | None = None,
 ) -> list[dict[str, Any]]:
     """Run every configuration of ``chosen`` in ``modes``; append each
-    result to ``out/results.jsonl``; return them all (old ones too, resumed)."""
+    result to ``out/results.jsonl``; return them all (old ones too, resumed).
+    ``baseline_tree``: also the lockstep runs of that checkout (``before``)."""
     from sarw_edge.apps.scale.live_run import run_live
     from sarw_edge.apps.scale.lockstep_run import run_lockstep
 
@@ -93,24 +94,48 @@ def run_sweeps(
     for sw in chosen:
         for cfg in sw.configs:
             jobs = [("after", m, cfg) for m in modes]
-            if before and "lockstep" in modes and sw.name in ("humans", "holograms", "coordinator"):
-                jobs.append(("before", "lockstep", cfg.with_(incremental=False)))
+            if baseline_tree is not None and "lockstep" in modes and sw.name in ("humans", "holograms", "coordinator"):
+                jobs.append(("before", "lockstep", cfg))
             for variant, mode, c in jobs:
                 key = _key(sw.name, variant, mode, c)
                 if key in done:
                     continue
                 t0 = time.perf_counter()
-                if mode == "live":
-                    cap = run_live(c, out / "work")
+                if variant == "before" and baseline_tree is not None:
+                    got = run_baseline(baseline_tree, c, out / "work-before")
+                elif mode == "live":
+                    got = figures(run_live(c, out / "work"))
                 else:
-                    cap = run_lockstep(c, out / "work")[0]
-                f = figures(cap) | {"key": key, "sweep": sw.name, "variant": variant, "x": getattr(c, sw.var)}
+                    got = figures(run_lockstep(c, out / "work")[0])
+                f = got | {"key": key, "sweep": sw.name, "variant": variant, "x": getattr(c, sw.var)}
                 with path.open("a") as fh:
                     fh.write(json.dumps(f) + "\n")
                 results.append(f)
                 if progress:
                     progress(f"{key}: {time.perf_counter() - t0:.0f} s, {one_line(f)}")
     return results
+
+
+def run_baseline(tree: Path, cfg: ScaleConfig, work: Path) -> dict[str, Any]:
+    """The figures of ``cfg`` under the lockstep driver, run by the checkout
+    ``tree`` (its own ``sarw-edge sim scale run --json``, in a process)."""
+    import subprocess
+    import sys
+
+    from sarw_edge.errors import SarwError
+
+    cmd = [sys.executable, "-m", "sarw_edge", "sim", "scale", "run", "--json", "--out", str(work.resolve())]
+    cmd += ["--humans", str(cfg.humans), "--robots", str(cfg.robots), "--holograms", str(cfg.holograms)]
+    cmd += ["--profile", cfg.profile.value, "--seconds", str(cfg.seconds), "--warmup", str(cfg.warmup_s)]
+    cmd += ["--workers", str(cfg.workers), "--seed", str(cfg.seed)]
+    tree = tree.resolve()
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=3600, check=False)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+    if r.returncode != 0 or not lines:
+        raise SarwError(f"the baseline tree {tree}: {cfg.label} exited with {r.returncode}: {r.stderr.strip()[-500:]}")
+    figs: dict[str, Any] = json.loads(lines[-1])
+    return figs
 
 
 #: the repository's benchmark scripts (a source checkout has them)
@@ -346,8 +371,7 @@ def write_doc(results: Sequence[dict[str, Any]], doc: Path, command: str, bench:
         if before:
             lines += [
                 "",
-                "Before (every VPT worker recomputing every human's every hologram on any change, every gateway "
-                "sending each headset the whole table on every change) and after:",
+                "Before (the same lockstep runs of the baseline checkout, `--baseline-tree`) and after:",
                 "",
             ]
             lines += _before_after(results, name)
@@ -413,7 +437,7 @@ def _bench_section(bench: Sequence[dict[str, Any]]) -> list[str]:
             f"{_fmt(b['value'] / b['baseline'] if b.get('baseline') else None)}x raw (goal 1.3x); raw zenoh-python "
             f"with only msgpack's unpack on receipt and pack to answer (the least decoding a user of it does, "
             f"nothing checked) {_fmt(b.get('msgpack_p99_us'))} us (p50 {_fmt(b.get('msgpack_median_us'))}); "
-            f"the old receive path "
+            f"the queued receive path "
             f"(every sample waiting for the node's thread) {_fmt(b.get('queued_p99_us'))} us "
             f"(p50 {_fmt(b.get('queued_median_us'))}); load {b.get('load_at_start')}."
         )

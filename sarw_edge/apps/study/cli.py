@@ -59,7 +59,7 @@ def _parser() -> argparse.ArgumentParser:
         "--robot-model",
         default="paper",
         help="the robot model (sarw_edge/apps/study/models.py): paper (default: measured traits, hand-over), "
-        "ideal (the study before: the base's limits, no delays, the robot delivers to the table), paper-table, "
+        "ideal (an idealised robot: the base's limits, no delays, the robot delivers to the table), paper-table, "
         "paper-rule, paper-ideal-traits",
     )
     st.add_argument(

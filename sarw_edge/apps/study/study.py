@@ -33,7 +33,7 @@ import numpy as np
 
 from sarw_edge import __version__
 from sarw_edge.apps.study.layout import STUDY_RATES, Rates, game_nodes
-from sarw_edge.apps.study.models import DEFAULT_MODEL, draw_traits, node_params, robot_model
+from sarw_edge.apps.study.models import DEFAULT_MODEL, RobotModel, draw_traits, node_params, robot_model
 from sarw_edge.kinds import node_class
 from sarw_edge.node.base import Node
 from sarw_edge.node.lockstep import Lockstep
@@ -46,6 +46,7 @@ from sarw_edge.protocol.frames import (
     OwnershipRelease,
     VptObjects,
 )
+from sarw_edge.sim.traits import RobotTraits
 from sarw_edge.workspace.files import load_scenario
 from sarw_edge.workspace.scenario import Scenario
 
@@ -202,95 +203,114 @@ def run_game(
     ``robot_speed`` > 0 fixes the robots' top speed; ``headset`` the humans'."""
     rm = robot_model(model)
     robot_traits = {r.id: draw_traits(rm, seed, i, robot_speed) for i, r in enumerate(scenario.robots)}
+    robot_params, human_params = _model_params(rm, robot_traits, seed)
+    specs = game_nodes(
+        scenario,
+        scenario_ref,
+        rates,
+        aligned_headsets=not alignment,
+        time_limit_s=time_limit_s,
+        agent_params=agent_params,
+        robot_params=robot_params,
+        human_params=human_params,
+        headset=headset,
+        referee_params=referee_params,
+    )
+    ls = Lockstep(workspace="study", seed=seed, health=False)
+    try:
+        rec = ls.add(Recorder, "recorder")
+        nodes: dict[str, Node[Any]] = {spec.id: ls.add(node_class(spec.kind), spec.id, spec.params) for spec in specs}
+        if record is not None:
+            meta = {"group": group, "trial": str(index), "seed": str(seed), "scenario": scenario_ref}
+            ls.add(node_class("record"), "mcap", {"output": str(record), "metadata": meta})
+        steps = _play(ls, nodes["referee"], time_limit_s)
+        result = getattr(nodes["referee"], "result", None)
+        traits = _node_traits(nodes)
+        if rm.traits != "ideal" or robot_speed > 0:
+            for rid, rt in robot_traits.items():
+                traits[f"base-{rid}"] = {k: float(v) for k, v in vars(rt).items()}
+        return Trial(
+            group=group,
+            index=index,
+            seed=seed,
+            time_s=float(result.t) if result is not None else math.inf,
+            reason=str(result.reason) if result is not None else "stalled",
+            events=rec.records,
+            traces=_traces(nodes),
+            first_vpt=_first_vpt(rec),
+            traits=traits,
+            collected_by={e["hologram_id"]: e["agent_id"] for e in rec.records if e["kind"] == "collected"},
+            conflicts=rec.conflicts,
+            foreign_moves=rec.foreign_moves,
+            sim_steps=steps,
+            agent_counters={nid: dict(n.counters) for nid, n in nodes.items() if n.KIND == "robot-agent"},
+            motion={nid: list(getattr(n, "motion_log", [])) for nid, n in nodes.items() if n.KIND == "sim-robot"},
+        )
+    finally:
+        ls.close()
+
+
+def _model_params(
+    rm: RobotModel, robot_traits: dict[str, RobotTraits], seed: int
+) -> tuple[dict[str, tuple[dict[str, Any], dict[str, Any]]], dict[str, Any]]:
+    """The robot model's (agent, base) parameters of each robot, and the
+    humans' (a game without robots: those of a robot drawn from ``seed``)."""
     robot_params: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}
     human_params: dict[str, Any] = {}
     for rid, rtraits in robot_traits.items():
         a, b, human_params = node_params(rm, rtraits)
         robot_params[rid] = (a, b)
-    if not scenario.robots:
+    if not robot_traits:
         human_params = node_params(rm, draw_traits(rm, seed, 0))[2]
-    ls = Lockstep(workspace="study", seed=seed, health=False)
-    try:
-        rec = ls.add(Recorder, "recorder")
-        nodes: dict[str, Node[Any]] = {}
-        specs = game_nodes(
-            scenario,
-            scenario_ref,
-            rates,
-            aligned_headsets=not alignment,
-            time_limit_s=time_limit_s,
-            agent_params=agent_params,
-            robot_params=robot_params,
-            human_params=human_params,
-            headset=headset,
-            referee_params=referee_params,
-        )
-        for spec in specs:
-            nodes[spec.id] = ls.add(node_class(spec.kind), spec.id, spec.params)
-        if record is not None:
-            meta = {"group": group, "trial": str(index), "seed": str(seed), "scenario": scenario_ref}
-            ls.add(node_class("record"), "mcap", {"output": str(record), "metadata": meta})
-        referee = nodes["referee"]
-        steps = 0
+    return robot_params, human_params
 
-        def done() -> bool:
-            return getattr(referee, "result", None) is not None
 
-        while not done():
-            ls.step()
-            steps += 1
-            if ls.clock.now() > time_limit_s + 60.0:
-                break
-        result = getattr(referee, "result", None)
-        t = float(result.t) if result is not None else math.inf
-        reason = str(result.reason) if result is not None else "stalled"
-        traces: dict[str, list[tuple[float, float, float]]] = {}
-        traits: dict[str, dict[str, float]] = {}
-        for nid, n in nodes.items():
-            tr = getattr(n, "trace", None)
-            if tr:
-                traces[nid] = [(round(a, 2), round(b, 3), round(c, 3)) for a, b, c in tr[::2]]
-            tt = getattr(n, "traits", None)
-            if tt is not None:
-                traits[nid] = {k: float(v) for k, v in vars(tt).items()}
-        if rm.traits != "ideal" or robot_speed > 0:
-            for rid, rt in robot_traits.items():
-                traits[f"base-{rid}"] = {k: float(v) for k, v in vars(rt).items()}
-        first = {
-            hid: [
-                {
-                    "hologram_id": o.hologram_id,
-                    "cost": o.cost,
-                    "occluded": o.occluded,
-                    "in_fov": o.in_fov,
-                    "visible_fraction": o.visible_fraction,
-                }
-                for o in f.objects
-            ]
-            for hid, f in rec.first_vpt.items()
-        }
-        by = {e["hologram_id"]: e["agent_id"] for e in rec.records if e["kind"] == "collected"}
-        counters = {nid: dict(n.counters) for nid, n in nodes.items() if n.KIND == "robot-agent"}
-        motion = {nid: list(getattr(n, "motion_log", [])) for nid, n in nodes.items() if n.KIND == "sim-robot"}
-        return Trial(
-            group,
-            index,
-            seed,
-            t,
-            reason,
-            rec.records,
-            traces,
-            first,
-            traits,
-            by,
-            rec.conflicts,
-            rec.foreign_moves,
-            steps,
-            counters,
-            motion,
-        )
-    finally:
-        ls.close()
+def _play(ls: Lockstep, referee: Node[Any], time_limit_s: float) -> int:
+    """Step until the referee has a result (or a minute past the time limit,
+    a stalled game); return the steps."""
+    steps = 0
+    while getattr(referee, "result", None) is None:
+        ls.step()
+        steps += 1
+        if ls.clock.now() > time_limit_s + 60.0:
+            break
+    return steps
+
+
+def _traces(nodes: dict[str, Node[Any]]) -> dict[str, list[tuple[float, float, float]]]:
+    """Every other point of each node's ``trace`` (the simulated humans' and robots' paths: t, x, y)."""
+    out: dict[str, list[tuple[float, float, float]]] = {}
+    for nid, n in nodes.items():
+        tr = getattr(n, "trace", None)
+        if tr:
+            out[nid] = [(round(a, 2), round(b, 3), round(c, 3)) for a, b, c in tr[::2]]
+    return out
+
+
+def _node_traits(nodes: dict[str, Node[Any]]) -> dict[str, dict[str, float]]:
+    """Each node's ``traits`` (the simulated humans' drawn traits)."""
+    return {
+        nid: {k: float(v) for k, v in vars(tt).items()}
+        for nid, n in nodes.items()
+        if (tt := getattr(n, "traits", None)) is not None
+    }
+
+
+def _first_vpt(rec: Recorder) -> dict[str, list[dict[str, Any]]]:
+    """Each human's first VPT objects (the robot's estimate at the start, Fig. 5b)."""
+    return {
+        hid: [
+            {
+                "hologram_id": o.hologram_id,
+                "cost": o.cost,
+                "occluded": o.occluded,
+                "in_fov": o.in_fov,
+                "visible_fraction": o.visible_fraction,
+            }
+            for o in f.objects
+        ]
+        for hid, f in rec.first_vpt.items()
+    }
 
 
 def clock_decimals(rates: Rates) -> int:
@@ -388,7 +408,7 @@ def progress_to(stream: TextIO) -> Progress:
     return report
 
 
-#: every file a study writes in its folder (the README lists them)
+#: every file a study writes in its folder (docs/cli.md lists them)
 STUDY_FILES = ("results.json", "events.jsonl", "trials.json", "fig5b_costs.png", "fig7_times.png", "fig6_map.png")
 
 
@@ -425,13 +445,13 @@ def run_study(
                 tr = run_game(
                     sc,
                     cfg.scenario,
-                    seed_of(cfg.seed, group, i),
-                    cfg.rates,
-                    cfg.time_limit_s,
-                    group,
-                    i,
-                    cfg.alignment,
-                    cfg.agent_params or None,
+                    seed=seed_of(cfg.seed, group, i),
+                    rates=cfg.rates,
+                    time_limit_s=cfg.time_limit_s,
+                    group=group,
+                    index=i,
+                    alignment=cfg.alignment,
+                    agent_params=cfg.agent_params or None,
                     record=cfg.record_dir / trial_file(group, i) if cfg.record_dir is not None else None,
                     model=cfg.robot_model,
                 )

@@ -32,7 +32,7 @@ import msgpack
 
 from sarw_edge.errors import SarwError
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 Target = Callable[[bytes], None]
 
 
@@ -156,7 +156,7 @@ def fuzz_params(data: bytes) -> None:
 
 
 def _gateway_corpus() -> list[bytes]:
-    from tests.support.gateway_fuzz import corpus
+    from sarw_testkit.gateway_fuzz import corpus
 
     return corpus()
 
@@ -164,8 +164,8 @@ def _gateway_corpus() -> list[bytes]:
 @target("gateway", corpus=_gateway_corpus)
 def fuzz_gateway(data: bytes) -> None:
     """A WebSocket client's frame through the gateway: payload, ops, hub, the
-    node's conversions (``tests/support/gateway_fuzz.py``)."""
-    from tests.support.gateway_fuzz import fuzz_gateway as one
+    node's conversions (``sarw_testkit/gateway_fuzz.py``)."""
+    from sarw_testkit.gateway_fuzz import fuzz_gateway as one
 
     one(data)
 

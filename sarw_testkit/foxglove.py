@@ -15,7 +15,7 @@ from websockets.sync.client import connect
 
 from sarw_edge.apps.study.layout import CAMERA_MOUNT, device_file
 from sarw_edge.workspace.files import load_scenario
-from tests.support.procs import endpoint
+from sarw_testkit.procs import endpoint
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 

@@ -2,7 +2,7 @@
 
 ::
 
-    from tests.support.procs import free_port, zenoh_router, spawn_node, open_test_bus, wait_for, stop_process
+    from sarw_testkit.procs import free_port, zenoh_router, spawn_node, open_test_bus, wait_for, stop_process
 
     port = free_port()
     with zenoh_router(port), open_test_bus(port, "test") as bus:
@@ -39,7 +39,7 @@ from typing import Any
 from sarw_edge.bus.base import Bus
 from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 
 #: every process spawned through this module, so a test's finally can reap them
 _SPAWNED: list[subprocess.Popen[bytes]] = []

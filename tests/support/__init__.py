@@ -1,1 +1,0 @@
-"""Test support: real processes and sessions."""
