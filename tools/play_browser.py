@@ -25,10 +25,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from sarw_testkit.browser import browser, skip_reason
 
-from tests.browser.support import browser, skip_reason  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 #: how far (m, on the floor) from a hologram the player stands to grab it
 STAND_OFF_M = 0.55

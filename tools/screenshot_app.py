@@ -16,10 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from sarw_testkit.browser import browser, skip_reason
 
-from tests.browser.support import browser, skip_reason  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 READY = (
     "() => window.sarwApp && window.sarwApp.connected && Object.keys(window.sarwApp.holograms).length > 0"

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from tests.browser.support import browser, skip_reason
+from sarw_testkit.browser import browser, skip_reason
 
 
 # the package's tests share one browser; Playwright's sync API runs an event

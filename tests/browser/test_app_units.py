@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from tests.browser.support import StandInSite
+from sarw_testkit.browser import StandInSite
 
 UNITS = (Path(__file__).parent / "units.js").read_text()
 

@@ -22,8 +22,8 @@ from typing import Any
 import pytest
 import roslibpy
 
+from sarw_testkit.browser import StandInSite, Workspace, app_url, live_workspace, on_table
 from sarw_testkit.procs import free_port
-from tests.browser.support import StandInSite, Workspace, app_url, live_workspace, on_table
 
 TOKEN_H1 = "h1-Secret-token-Not-for-the-DOM"
 TOKEN_H2 = "h2-Secret-token"

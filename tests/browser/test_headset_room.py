@@ -18,7 +18,7 @@ from sarw_edge.holograms.model import load_model
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame, SpatialMesh
 from sarw_edge.workspace.files import load_map
-from tests.browser.support import Workspace, app_url, live_workspace
+from sarw_testkit.browser import Workspace, app_url, live_workspace
 
 SCENARIO = "compact-1h1r"
 

@@ -32,7 +32,7 @@ import pytest
 
 from sarw_edge.protocol import keys
 from sarw_edge.protocol.frames import Frame, HeadPose
-from tests.browser.support import Workspace, app_url, live_workspace
+from sarw_testkit.browser import Workspace, app_url, live_workspace
 
 IWER = Path(__file__).resolve().parent / "vendor" / "iwer" / "iwer.min.js"
 #: after iwer's UMD build (``window.IWER``): an emulated Quest 3 as the page's

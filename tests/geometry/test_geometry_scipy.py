@@ -1,6 +1,6 @@
 """Quaternions and SE(3) against scipy's ``Rotation`` and ``Slerp`` as the
 oracle, and the functions now computed by scipy against the numpy code they
-replaced (``tests/geometry/quat_numpy.py``)."""
+replaced (``sarw_testkit/quat_numpy.py``)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 from sarw_edge import geometry as g
-from tests.geometry import quat_numpy
+from sarw_testkit import quat_numpy
 
 ATOL = 5e-15
 

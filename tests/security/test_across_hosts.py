@@ -25,9 +25,9 @@ import yaml
 
 from sarw_edge.workspace.files import load_scenario
 from sarw_testkit import netns
+from sarw_testkit.lab import ADDRESSES, COORD_TLS, ENDPOINT, ENDPOINTS, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
 from sarw_testkit.procs import REPO, process_log
 from tests.security.forge import HUGE
-from tests.security.lab import ADDRESSES, COORD_TLS, ENDPOINT, ENDPOINTS, SCENARIO, START_DELAY_S, Lab, lab, sarw, wait
 
 why_not = netns.available()
 pytestmark = pytest.mark.skipif(why_not is not None, reason=f"no network namespaces here: {why_not}")

@@ -39,13 +39,10 @@ import threading
 import time
 import timeit
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import msgpack
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from sarw_edge.bus.zenoh_bus import ZenohSettings, _direct, open_bus
 from sarw_edge.protocol import decode, encode, keys, to_plain

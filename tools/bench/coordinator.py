@@ -36,11 +36,8 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus  # noqa: E402
-from sarw_edge.coordinator import (  # noqa: E402
+from sarw_edge.bus.zenoh_bus import ZenohBus, ZenohSettings, open_bus
+from sarw_edge.coordinator import (
     Claim,
     Coordinator,
     CoordinatorConfig,
@@ -49,8 +46,8 @@ from sarw_edge.coordinator import (  # noqa: E402
     Spawn,
     TokenSeen,
 )
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.frames import (  # noqa: E402
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import (
     AgentKind,
     Frame,
     Header,
@@ -63,7 +60,9 @@ from sarw_edge.protocol.frames import (  # noqa: E402
     OwnershipRelease,
     Pose,
 )
-from sarw_edge.store import Store  # noqa: E402
+from sarw_edge.store import Store
+
+REPO = Path(__file__).resolve().parents[2]
 
 WS = "bench"
 MODEL = "ab" * 32

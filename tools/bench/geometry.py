@@ -8,7 +8,7 @@
   on the hull: the hard case), same baseline.
 * ``matrix_from_quat_1000_us`` / ``_1_us``: rotation matrices of 1,000 (one)
   quaternions, ours (scipy's ``Rotation``); baseline: the closed-form
-  numpy formula (``tests/geometry/quat_numpy.py``).
+  numpy formula (``sarw_testkit/quat_numpy.py``).
 * ``quat_rotate_1000_us``: 1,000 vectors by 1,000 quaternions, ours (scipy's
   ``apply``); baseline: the same closed-form numpy formula.
 * ``quat_multiply_1000_us``, ``quat_from_matrix_1000_us``, ``quat_slerp_1000_us``:
@@ -23,15 +23,11 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import timeit
 from collections.abc import Callable
-from pathlib import Path
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
@@ -41,7 +37,7 @@ from trimesh.nsphere import minimum_nsphere  # noqa: E402
 from sarw_edge.data.models import load_game_models  # noqa: E402
 from sarw_edge.geometry import quaternions as q  # noqa: E402
 from sarw_edge.holograms.sphere import minimal_sphere  # noqa: E402
-from tests.geometry import quat_numpy  # noqa: E402
+from sarw_testkit import quat_numpy  # noqa: E402
 
 
 def compare(

@@ -2,12 +2,12 @@
 
     .venv/bin/python tools/bench/headset_app.py [--quick]
 
-Stands up the workspace of ``tests/browser/support.py`` (a zenoh router and
+Stands up the workspace of ``sarw_testkit/browser.py`` (a zenoh router and
 a test bus in this process; the coordinator with the paper scene's six
 holograms and a gateway serving the page on its rosbridge port, each a real
 node process; no referee) and opens the gateway's page in Debian's Chromium
 (headless, WebGL 2 through SwiftShader, the flags of
-:data:`tests.browser.support.CHROMIUM_ARGS`). Prints one JSON object per
+:data:`sarw_testkit.browser.CHROMIUM_ARGS`). Prints one JSON object per
 line:
 
 * ``app_load_ms``: from navigation to the first frame with every hologram
@@ -64,18 +64,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import roslibpy
+
+from sarw_edge.bus.zenoh_bus import _direct
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import HologramMove
+from sarw_edge.protocol.sample import decode_sample
+from sarw_edge.workspace.files import load_scenario
+from sarw_testkit.browser import Workspace, app_url, browser, live_workspace, skip_reason
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-import roslibpy  # noqa: E402
-
-from sarw_edge.bus.zenoh_bus import _direct  # noqa: E402
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.frames import HologramMove  # noqa: E402
-from sarw_edge.protocol.sample import decode_sample  # noqa: E402
-from sarw_edge.workspace.files import load_scenario  # noqa: E402
-from tests.browser.support import Workspace, app_url, browser, live_workspace, skip_reason  # noqa: E402
 
 SCENARIO = "paper-1h1r"
 TOKEN_H1 = "h1-bench-token"

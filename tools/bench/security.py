@@ -19,7 +19,7 @@ from the device files). Prints one JSON object per line:
   headset client of the gateway node on the gateway's host, which sees the
   new pose. Times are CLOCK_MONOTONIC, shared by every namespace.
 * ``partition_lease_end_ms`` / ``partition_reclaim_ms``: the secure lab game
-  (tests/security/lab.py); while the robot holds a hologram its host is cut
+  (sarw_testkit/lab.py); while the robot holds a hologram its host is cut
   off for 10 s: from the cut to the coordinator's release of its lease, and
   from the heal to its next grant.
 """
@@ -40,12 +40,9 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-
-from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus  # noqa: E402
-from sarw_edge.protocol import keys  # noqa: E402
-from sarw_edge.protocol.frames import (  # noqa: E402
+from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
+from sarw_edge.protocol import keys
+from sarw_edge.protocol.frames import (
     AgentKind,
     Header,
     HologramMove,
@@ -55,12 +52,14 @@ from sarw_edge.protocol.frames import (  # noqa: E402
     Pose,
     RobotPose,
 )
-from sarw_edge.security.certs import CertDir  # noqa: E402
-from sarw_edge.security.policy import access_control  # noqa: E402
-from sarw_edge.security.profile import load_policy, tls_section  # noqa: E402
-from sarw_testkit.netns import Hosts, available  # noqa: E402
-from sarw_testkit.procs import process_log, spawn, stop_process  # noqa: E402
-from tests.security.lab import ADDRESSES, lab, wait, write_files  # noqa: E402
+from sarw_edge.security.certs import CertDir
+from sarw_edge.security.policy import access_control
+from sarw_edge.security.profile import load_policy, tls_section
+from sarw_testkit.lab import ADDRESSES, lab, wait, write_files
+from sarw_testkit.netns import Hosts, available
+from sarw_testkit.procs import process_log, spawn, stop_process
+
+REPO = Path(__file__).resolve().parents[2]
 
 WS = "lab"
 DEVICE = {"coord": "coordinator", "robot": "robot1", "gw": "hololens-gw"}

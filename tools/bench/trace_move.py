@@ -27,11 +27,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 import gateway as bench
+import numpy as np
 
 from sarw_edge.bus.zenoh_bus import ZenohSettings, open_bus
 from sarw_testkit.procs import stop_process
