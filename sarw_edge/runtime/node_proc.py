@@ -57,6 +57,8 @@ def load_params(cls: type[Node[Any]], params: Any, where: str) -> Any:
             params = Path(params[1:]).read_text()
         except OSError as err:
             raise ConfigError(f"{where}: cannot read {params[1:]!r}: {err.strerror}", field=where) from None
+        except ValueError as err:  # a NUL in the path, a file that is no text
+            raise ConfigError(f"{where}: cannot read {params[1:]!r}: {err}", field=where) from None
     if isinstance(params, str):
         try:
             params = json.loads(params) if params.strip() else {}

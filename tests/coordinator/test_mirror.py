@@ -81,7 +81,7 @@ def test_a_forged_state_reaches_no_mirror_of_a_running_workspace() -> None:
         probe.publish(key, HologramStates(Header(source=coord.source), [forged], True, epoch=HUGE))
         ls.run_until(3.0)
         for node in mirrors:
-            table = node.table.states
+            table = (node.router.table if isinstance(node, Gateway) else node.table).states
             assert table["h"].owner == "" and table["h"].pose.position[0] == 1.0, node.node_id
             counts = node.rejections.counts
             assert counts.get("version_jump") == 1 and counts.get("not_coordinator") == 1, (node.node_id, counts)

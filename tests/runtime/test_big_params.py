@@ -27,6 +27,12 @@ def test_the_node_reads_its_params_from_a_file(tmp_path: Path) -> None:
     assert len(p.holograms) == 3 and p.tick_hz == 20.0
     with pytest.raises(ConfigError, match="cannot read"):
         load_params(CoordinatorNode, f"@{tmp_path / 'missing.json'}", "coord.params")
+    # a path with a NUL, a file that is not text: refused as configuration, nothing else raised
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_params(CoordinatorNode, f"@{tmp_path}/a\x00b", "coord.params")
+    (tmp_path / "binary").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_params(CoordinatorNode, f"@{tmp_path / 'binary'}", "coord.params")
 
 
 def test_the_supervisor_passes_long_params_as_a_file(tmp_path: Path) -> None:
