@@ -6,6 +6,11 @@ per line: {"name", "value", "unit"[, "baseline", "ratio"]}; ratio > 1 is better.
 * ``astar_plan_ms``: one A* plan across the paper's room (10 cm grid, robot
   radius inflated); baseline: the same search without the heuristic
   (Dijkstra), the naive way.
+* ``sim_camera_photo_hz``: frames per second of the simulated camera at
+  640 x 480 with one person 2 m ahead drawn as the photograph
+  (``sarw_edge.sim.photo``), the room's rays on every 4th pixel, the cloud
+  built; baseline: every pixel's ray cast (``room_step`` 1), the same person.
+  The rehearsal needs at least 5 Hz of colour.
 """
 
 from __future__ import annotations
@@ -59,6 +64,36 @@ def bench_astar() -> None:
     emit(name="astar_plan_ms", value=round(ours, 2), unit="ms", baseline=round(base, 2), ratio=round(base / ours, 2))
 
 
+def bench_camera(frames: int = 10) -> None:
+    import math
+
+    from sarw_edge.geometry import camera_mount, matrix_from_yaw
+    from sarw_edge.sim.camera import CameraModel, render
+    from sarw_edge.vpt.raycast import make_caster
+
+    w = World.build(load_scenario("compact-1h1r"))
+    caster = make_caster(w.room_mesh.vertices, w.room_mesh.faces)
+    cam = CameraModel(640, 480)
+    T_cam = matrix_from_yaw(0.0, (-2.2, 0.0, 0.0)) @ camera_mount((0.10, 0.0, 0.45), 0.0, -0.35, 0.0)
+    head = matrix_from_yaw(math.pi, (T_cam[0, 3] + 2.0, 0.0, 1.6))
+
+    def hz(step: int) -> float:
+        render(caster, cam, T_cam, w.scenario.room.height, {"h1": head}, room_step=step)  # warm
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            render(caster, cam, T_cam, w.scenario.room.height, {"h1": head}, room_step=step)
+        return frames / (time.perf_counter() - t0)
+
+    ours, base = hz(4), hz(1)
+    emit(
+        name="sim_camera_photo_hz",
+        value=round(ours, 1),
+        unit="Hz",
+        baseline=round(base, 1),
+        ratio=round(ours / base, 2),
+    )
+
+
 def _dijkstra(free: object, s: tuple[int, int], g: tuple[int, int]) -> float:
     import heapq
     import math
@@ -90,5 +125,6 @@ def _dijkstra(free: object, s: tuple[int, int], g: tuple[int, int]) -> float:
 
 
 if __name__ == "__main__":
+    bench_camera()
     bench_astar()
     bench_game()
