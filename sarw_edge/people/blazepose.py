@@ -6,15 +6,16 @@ written here against the models' inputs and outputs because MediaPipe itself
 cannot be installed beside this project's dependencies (it pins protobuf 4,
 numpy 1 and a second OpenCV):
 
-1. *detect* (:meth:`BlazePose.detect`): the whole image letterboxed to 224 x 224,
-   SSD anchors decoded (:mod:`sarw_edge.people.ssd`), weighted NMS; each
+1. *detect* (:meth:`BlazePose.detect`): the whole image letterboxed to 224 x 224
+   on MediaPipe's sampling grid (:mod:`sarw_edge.people.roi`), SSD anchors
+   decoded (:mod:`sarw_edge.people.ssd`), weighted NMS; each
    detection's hip centre and its size-and-rotation point give the person's
    region (scaled 1.25);
 2. *landmarks* (:meth:`BlazePose.landmarks`): that region, turned upright,
    resampled to 256 x 256; 39 landmarks (33 body points and 2 auxiliary
    ones), refined on the heatmaps (7 x 7 kernel), mapped back to the image;
    the auxiliary pair gives the region to look in on the next frame
-   (scaled 1.5), so a tracked person needs no detection.
+   (scaled 1.25), so a tracked person needs no detection.
 
 The models are package data (``sarw_edge/data/blazepose``, Apache-2.0, see its
 NOTICE.md), checked by hash when loaded; nothing is downloaded.
@@ -97,7 +98,7 @@ class BlazePoseParams:
     nms_iou: float = 0.3
     max_detections: int = 8
     detection_roi_scale: float = 1.25
-    tracking_roi_scale: float = 1.5
+    tracking_roi_scale: float = 1.25
     heatmap_kernel: int = 7
     min_refine_confidence: float = 0.5
 

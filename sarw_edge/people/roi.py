@@ -2,10 +2,20 @@
 
 Pixel coordinates here are OpenCV's (and :class:`~sarw_edge.geometry.camera.PinholeCamera`'s):
 pixel ``(i, j)``'s centre is at ``(i, j)``. A model's normalised crop
-coordinate ``n`` in 0..1 (MediaPipe's convention: 0 the crop's left edge, 1
-its right edge) maps to the image as ``centre + R(angle) (n - 0.5) size``,
+coordinate ``n`` in 0..1 maps to the image as ``centre + R(angle) (n - 0.5) size``,
 with ``R`` MediaPipe's rotation (``x' = cos x - sin y``, ``y' = sin x + cos y``,
 y pointing down), so the crop's up is the person's up.
+
+The sampling is MediaPipe's to the half pixel (``ImageToTensorCalculator``:
+the region's corners, ``cv::boxPoints``, go to the tensor's corners ``0`` and
+``out_size`` by ``cv::getPerspectiveTransform``, both in OpenCV's coordinates):
+the crop's pixel ``j`` samples ``n = j / out_size``, and the whole image is the
+square centred on ``(w / 2, h / 2)``, so normalised 0..1 across it is pixels
+0..w, as MediaPipe's rectangles, detections and landmarks are. The models were
+trained through that sampling and their scores follow it: BlazePose's person
+detector scores a man in profile (scikit-image's ``camera.png``) 0.62 sampled
+so and 0.46 sampled half a pixel of the tensor (0.64 image pixels) right and
+down, under the 0.5 it needs.
 """
 
 from __future__ import annotations
@@ -55,12 +65,12 @@ class Roi:
 
     def crop_matrix(self, out_size: int) -> F64:
         """The 2 x 3 affine taking crop pixel indices to image pixels (for
-        ``cv2.warpAffine`` with ``WARP_INVERSE_MAP``): crop pixel ``j``'s centre is
-        at ``n = (j + 0.5) / out_size``."""
+        ``cv2.warpAffine`` with ``WARP_INVERSE_MAP``): crop pixel ``j`` is at
+        ``n = j / out_size`` (MediaPipe's sampling)."""
         k = self.size / out_size
         c, s = math.cos(self.angle), math.sin(self.angle)
         A = np.array([[c * k, -s * k], [s * k, c * k]])
-        t = self.to_image(np.array([[0.5 / out_size, 0.5 / out_size]]))[0]
+        t = self.to_image(np.zeros((1, 2)))[0]
         return np.concatenate([A, t[:, None]], axis=1)
 
 
@@ -81,8 +91,8 @@ def crop(image: NDArray[np.uint8], roi: Roi, out_size: int, replicate: bool) -> 
 
 def whole_image(width: int, height: int) -> Roi:
     """The square around the whole image: its crop is MediaPipe's letterbox
-    (aspect kept, black bands, centred)."""
-    return Roi((width - 1) / 2.0, (height - 1) / 2.0, float(max(width, height)), 0.0)
+    (aspect kept, black bands, centred), its normalised 0..1 pixels 0..``width``."""
+    return Roi(width / 2.0, height / 2.0, float(max(width, height)), 0.0)
 
 
 def roi_from_alignment(centre: F64, scale_point: F64, scale: float, target_angle: float = math.pi / 2) -> Roi:

@@ -18,8 +18,9 @@ Per frame (:meth:`PersonTracker.step`):
    detector, carried along by the similarity (shift, scale, turn) that takes
    the landmarks seen then to the landmarks seen now, so a region never
    drifts by feeding on itself (BlazePose's own loop, the auxiliary
-   landmarks scaled 1.5, grows without bound on people whose hips are out
-   of the image); it moves on with the head and shoulders' velocity.
+   landmarks' region scaled 1.25 fed back frame after frame, wanders by a
+   few percent and the eyes by up to 9 px on a still photograph); it moves
+   on with the head and shoulders' velocity.
 
 A waiting track is forgotten after ``wait_s`` or as soon as its predicted
 place leaves the image: people who walk out and come back get a new id. A

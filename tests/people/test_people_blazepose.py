@@ -66,18 +66,20 @@ def test_astronaut_one_person_eyes_and_nose_where_labelled(blazepose: BlazePose,
 def test_astronaut_beside_its_mirror_image_is_two_people_on_two_tracks(
     blazepose: BlazePose, astronaut: NDArray[np.uint8]
 ) -> None:
-    pair = np.ascontiguousarray(np.concatenate([astronaut, astronaut[:, ::-1]], axis=1))
+    # the mirror image on the left: the other way round the detector (MediaPipe's too)
+    # scores the photograph on the left 0.43, under the 0.5 a person needs
+    pair = np.ascontiguousarray(np.concatenate([astronaut[:, ::-1], astronaut], axis=1))
     tracker = PersonTracker(blazepose)
     people = tracker.step(pair, 0.0)
     assert len(people) == 2
     assert len({p.track for p in people}) == 2
     left, right = sorted(people, key=lambda p: p.pose.point("nose")[0])
     kl, kr = head_keypoints(left.pose), head_keypoints(right.pose)
-    _near(kl["nose"], NOSE, "left person's nose")
-    _near(kr["nose"], (1023 - NOSE[0], NOSE[1]), "mirrored person's nose")
+    _near(kr["nose"], (512 + NOSE[0], NOSE[1]), "right person's nose")
+    _near(kl["nose"], (511 - NOSE[0], NOSE[1]), "mirrored person's nose")
     # in the mirror the person's left eye is the image of the original's right one
-    _near(kr["left_eye"], (1023 - RIGHT_EYE[0], RIGHT_EYE[1]), "mirrored person's left eye")
-    _near(kr["right_eye"], (1023 - LEFT_EYE[0], LEFT_EYE[1]), "mirrored person's right eye")
+    _near(kl["left_eye"], (511 - RIGHT_EYE[0], RIGHT_EYE[1]), "mirrored person's left eye")
+    _near(kl["right_eye"], (511 - LEFT_EYE[0], LEFT_EYE[1]), "mirrored person's right eye")
     again = tracker.step(pair, 0.1)
     assert sorted(p.track for p in again) == sorted(p.track for p in people)
 
@@ -112,6 +114,7 @@ def test_two_people_crossing_keep_their_ids(blazepose: BlazePose, astronaut: NDA
     tracker = PersonTracker(blazepose)
     both_seen: list[dict[int, float]] = []
     hidden = 0
+    front_id = 0
     for i in range(28):
         frame = np.full((480, width, 3), 90, np.uint8)
         for img, x in ((behind, width - s - 22 * i), (front, 22 * i)):  # the front one pasted last
@@ -119,13 +122,16 @@ def test_two_people_crossing_keep_their_ids(blazepose: BlazePose, astronaut: NDA
             frame[480 - s :, x0:x1] = img[:, x0 - x : x1 - x]
         people = tracker.step(frame, i / 7.5)
         noses = {p.track: p.pose.point("nose")[0] for p in people}
+        if i == 0:  # the one in front starts on the left
+            front_id = min(noses, key=lambda k: noses[k])
         if len(people) == 2:
             both_seen.append(noses)
         else:
             hidden += 1
-            assert list(noses) == [1], (i, noses)  # only the one in front, on its own track
+            assert list(noses) == [front_id], (i, noses)  # only the one in front, on its own track
     assert hidden >= 5  # the one behind really was out of sight
     first, last = both_seen[0], both_seen[-1]
-    assert first[1] < first[2] and last[1] > last[2]  # they swapped sides ...
+    behind_id = 3 - front_id
+    assert first[front_id] < first[behind_id] and last[front_id] > last[behind_id]  # they swapped sides ...
     assert set(first) == set(last) == {1, 2}  # ... and kept their ids
     assert tracker.counters["tracks_started"] == 2 and tracker.counters["tracks_revived"] >= 1
