@@ -52,6 +52,7 @@ class SimWorldRos2(Node[SimWorldRos2Params]):
         if not p.topic:
             raise ConfigError("topic: expected a ROS topic name, got ''", field="topic")
         require_ros2("node kind sim-world-ros2")
+        from geometry_msgs.msg import Pose as RosPose
         from geometry_msgs.msg import PoseArray
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -64,7 +65,7 @@ class SimWorldRos2(Node[SimWorldRos2Params]):
         self.pub = self.ros.publisher(
             PoseArray, p.topic, QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
         )
-        self._msg_type = PoseArray
+        self._msg_type, self._pose_type = PoseArray, RosPose
         #: human id -> (received, its head)
         self.heads: dict[str, tuple[float, HeadPose]] = {}
         self.subscribe(self.pattern("sim.human"), HeadPose, self.on_truth, latest=True)
@@ -77,8 +78,6 @@ class SimWorldRos2(Node[SimWorldRos2Params]):
         self.heads[frame.human_id] = (self.clock.now(), frame)
 
     def tick(self, now: float) -> None:
-        from geometry_msgs.msg import Pose as RosPose
-
         msg = self._msg_type()
         msg.header.frame_id = "map"
         sec = int(now)
@@ -88,7 +87,7 @@ class SimWorldRos2(Node[SimWorldRos2Params]):
             if now - seen > self.params.stale_s:
                 del self.heads[hid]
                 continue
-            pose = RosPose()
+            pose = self._pose_type()
             (pose.position.x, pose.position.y, pose.position.z) = map(float, head.pose.position)
             (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w) = map(
                 float, head.pose.orientation
